@@ -1,0 +1,46 @@
+"""meshcad: deformed finite-element meshes back into CAD.
+
+The public API::
+
+    read_fe(path, *, displacement=None, scale=1.0, step=None) -> FEMesh
+    faces_from_mesh(mesh, *, face_array=None, feature_angle=30.0) -> list[Face]
+    fit_surface(points, *, degree=3, size=None, tolerance=None, triangles=None) -> BSplineSurface
+
+``read_fe`` needs meshio and is imported on first use, so the numerical core
+(``meshcad_vtk.core``) loads with numpy and scipy alone.
+"""
+
+from ._version import __version__
+from .core.bspline import BSplineSurface
+from .core.fit import FitReport, fit_surface
+from .core.mesh import FEMesh
+from .errors import (
+    FieldError,
+    FitError,
+    InputError,
+    KernelError,
+    MeshcadError,
+    MeshcadWarning,
+    MeshReadError,
+    MeshTopologyError,
+    ParametrizationError,
+)
+
+__all__ = [
+    "__version__", "BSplineSurface", "FitReport", "fit_surface", "FEMesh", "read_fe",
+    "faces_from_mesh", "Face", "FieldError", "FitError", "InputError", "KernelError",
+    "MeshcadError", "MeshcadWarning", "MeshReadError", "MeshTopologyError",
+    "ParametrizationError",
+]
+
+
+def __getattr__(name):
+    if name == "read_fe":
+        from .io import read_fe
+
+        return read_fe
+    if name in ("faces_from_mesh", "Face"):
+        from .core import faces
+
+        return getattr(faces, name)
+    raise AttributeError(f"module 'meshcad_vtk' has no attribute {name!r}")

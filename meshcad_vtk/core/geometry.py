@@ -1,0 +1,128 @@
+"""Vectorised point-to-triangle geometry: closest points, barycentric coordinates, and
+distances from points to a triangle mesh."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+
+def closest_point_on_triangles(p, a, b, c):
+    """Closest point of each triangle ``(a, b, c)`` to ``p`` (Ericson, RTCD 5.1.5).
+
+    Parameters
+    ----------
+    p, a, b, c : (q, 3) float
+
+    Returns
+    -------
+    closest : (q, 3) float
+    bary : (q, 3) float
+        Barycentric coordinates of ``closest`` with respect to (a, b, c).
+    """
+    ab, ac, ap = b - a, c - a, p - a
+    d1 = np.einsum("ij,ij->i", ab, ap)
+    d2 = np.einsum("ij,ij->i", ac, ap)
+    bp = p - b
+    d3 = np.einsum("ij,ij->i", ab, bp)
+    d4 = np.einsum("ij,ij->i", ac, bp)
+    cp = p - c
+    d5 = np.einsum("ij,ij->i", ab, cp)
+    d6 = np.einsum("ij,ij->i", ac, cp)
+    va = d3 * d6 - d5 * d4
+    vb = d5 * d2 - d1 * d6
+    vc = d1 * d4 - d3 * d2
+
+    q = len(p)
+    bary = np.empty((q, 3))
+    done = np.zeros(q, dtype=bool)
+
+    def put(mask, w):
+        m = mask & ~done
+        bary[m] = w[m] if np.ndim(w) == 2 else w
+        done[m] = True
+
+    with np.errstate(divide="ignore", invalid="ignore"):
+        put((d1 <= 0) & (d2 <= 0), np.array([1.0, 0.0, 0.0]))
+        put((d3 >= 0) & (d4 <= d3), np.array([0.0, 1.0, 0.0]))
+        put((d6 >= 0) & (d5 <= d6), np.array([0.0, 0.0, 1.0]))
+        v = d1 / (d1 - d3)
+        put((vc <= 0) & (d1 >= 0) & (d3 <= 0), np.stack([1 - v, v, 0 * v], 1))
+        w = d2 / (d2 - d6)
+        put((vb <= 0) & (d2 >= 0) & (d6 <= 0), np.stack([1 - w, 0 * w, w], 1))
+        w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        put((va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0), np.stack([0 * w, 1 - w, w], 1))
+        den = va + vb + vc
+        den = np.where(np.abs(den) > 0, den, 1.0)
+        v = vb / den
+        w = vc / den
+        put(np.ones(q, dtype=bool), np.stack([1 - v - w, v, w], 1))
+    bary = np.nan_to_num(bary, nan=1.0 / 3.0)
+    closest = bary[:, :1] * a + bary[:, 1:2] * b + bary[:, 2:] * c
+    return closest, bary
+
+
+class TriangleMesh:
+    """A triangle mesh ready for closest-point queries.
+
+    Parameters
+    ----------
+    points : (n, 3) float
+    triangles : (m, 3) int
+    """
+
+    def __init__(self, points, triangles):
+        self.points = np.asarray(points, dtype=float)
+        self.triangles = np.asarray(triangles, dtype=np.int64)
+        corners = self.points[self.triangles]  # (m, 3, 3)
+        self._centroids = corners.mean(1)
+        # Largest distance from a centroid to its corners bounds the candidate search.
+        self._radius = np.linalg.norm(corners - self._centroids[:, None], axis=2).max(1)
+        self._tree = cKDTree(self._centroids)
+
+    def closest(self, query, *, k=None):
+        """Closest points on the mesh.
+
+        Parameters
+        ----------
+        query : (q, 3) float
+        k : int, optional
+            Candidate triangles per query (default 12). Queries whose nearest candidate is
+            farther than the search radius allows are searched again with more.
+
+        Returns
+        -------
+        distance : (q,) float
+        closest : (q, 3) float
+        triangle : (q,) int
+        bary : (q, 3) float
+        """
+        query = np.asarray(query, dtype=float)
+        m = len(self.triangles)
+        k = min(k or 12, m)
+        best_d = np.full(len(query), np.inf)
+        best_c = np.zeros((len(query), 3))
+        best_t = np.zeros(len(query), dtype=np.int64)
+        best_b = np.zeros((len(query), 3))
+        todo = np.arange(len(query))
+        while len(todo):
+            dc, idx = self._tree.query(query[todo], k=k)
+            dc = dc.reshape(len(todo), -1)
+            idx = idx.reshape(len(todo), -1)
+            for j in range(idx.shape[1]):
+                t = idx[:, j]
+                tri = self.triangles[t]
+                cl, ba = closest_point_on_triangles(
+                    query[todo], self.points[tri[:, 0]], self.points[tri[:, 1]], self.points[tri[:, 2]])
+                d = np.linalg.norm(cl - query[todo], axis=1)
+                better = d < best_d[todo]
+                sel = todo[better]
+                best_d[sel], best_c[sel], best_t[sel], best_b[sel] = d[better], cl[better], t[better], ba[better]
+            if k >= m:
+                break
+            # Any triangle not yet seen has its centroid beyond the k-th one; it can be
+            # closer only if that centroid distance minus its radius beats the best.
+            unsure = best_d[todo] > dc[:, -1] - self._radius.max()
+            todo = todo[unsure]
+            k = min(4 * k, m)
+        return best_d, best_c, best_t, best_b

@@ -1,0 +1,182 @@
+"""Deviation figures between a fitted surface and a triangulated face (paper sec. IV).
+
+Distances are true projections, not nearest samples: onto the B-spline by point
+inversion, onto the mesh by closest point on its triangles. Root-mean-square figures are
+area-weighted integrals (eq. 41-43), taken both ways and combined into MRMS; the maximum
+(two-sided Hausdorff) is reported beside them, since engineers sign off on that one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from .geometry import TriangleMesh
+
+
+@dataclass
+class Deviation:
+    """Two-sided deviation of a surface S from a triangulated face S'.
+
+    Attributes
+    ----------
+    mean_dist : float
+        Larger of the two area-weighted mean distances.
+    mrms : float
+        max(d_RMS(S', S), d_RMS(S, S')) (eq. 43).
+    max_dist : float
+        Two-sided Hausdorff distance (over the quadrature and vertex samples).
+    rms_to_surface, rms_to_mesh : float
+        The two one-sided RMS figures.
+    diagonal : float
+        Bounding-box diagonal of the face, the scale of the relative figures.
+    point_deviation : (n,) float
+        Distance of each mesh vertex to the surface (for colour maps).
+    """
+
+    mean_dist: float
+    mrms: float
+    max_dist: float
+    rms_to_surface: float
+    rms_to_mesh: float
+    diagonal: float
+    point_deviation: np.ndarray
+
+    @property
+    def relative(self):
+        """The figures divided by the bounding-box diagonal."""
+        d = self.diagonal if self.diagonal > 0 else 1.0
+        return {"mean_dist": self.mean_dist / d, "mrms": self.mrms / d, "max_dist": self.max_dist / d}
+
+    def as_dict(self):
+        out = {"mean_dist": self.mean_dist, "mrms": self.mrms, "max_dist": self.max_dist,
+               "rms_to_surface": self.rms_to_surface, "rms_to_mesh": self.rms_to_mesh,
+               "diagonal": self.diagonal}
+        out.update({k + "_rel": v for k, v in self.relative.items()})
+        return out
+
+
+def subtriangle_rule(n):
+    """Midpoint rule on a uniform ``n x n`` split of the reference triangle.
+
+    Returns
+    -------
+    bary : (n*n, 3) float
+        Barycentric centroids of the n^2 sub-triangles (equal weights 1/n^2).
+    """
+    pts = []
+    for i in range(n):
+        for j in range(n - i):
+            pts.append(((i + 1 / 3) / n, (j + 1 / 3) / n))
+            if i + j < n - 1:
+                pts.append(((i + 2 / 3) / n, (j + 2 / 3) / n))
+    a = np.array(pts)
+    return np.column_stack([1 - a.sum(1), a[:, 0], a[:, 1]])
+
+
+def lattice(n):
+    """Barycentric lattice of order ``n`` (vertices and edges included): (q, 3)."""
+    pts = [(i / n, j / n) for i in range(n + 1) for j in range(n + 1 - i)]
+    a = np.array(pts)
+    return np.column_stack([1 - a.sum(1), a[:, 0], a[:, 1]])
+
+
+def surface_distance(surface, points, *, uv=None):
+    """Distance of each point to the surface by point inversion. (n,) float."""
+    points = np.asarray(points, dtype=float)
+    if uv is None:
+        _, _, closest = surface.project(points)
+    else:
+        _, _, closest = surface.project(points, u0=uv[:, 0], v0=uv[:, 1], iterations=20)
+    return np.linalg.norm(points - closest, axis=1)
+
+
+def _unwrap(tri_uv, periodic_u):
+    if not periodic_u:
+        return tri_uv
+    tri_uv = tri_uv.copy()
+    ref = tri_uv[:, :1, 0]
+    tri_uv[:, :, 0] = ref + (np.mod(tri_uv[:, :, 0] - ref + 0.5, 1.0) - 0.5)
+    return tri_uv
+
+
+def deviation(surface, points, triangles, *, uv=None, samples=3, diagonal=None):
+    """Two-sided deviation between ``surface`` and the triangulated face.
+
+    Parameters
+    ----------
+    surface : BSplineSurface
+    points : (n, 3) float
+        The face's mesh vertices (or a dense triangulation of an exact surface).
+    triangles : (m, 3) int
+    uv : (n, 2) float, optional
+        Parameters of ``points`` on the surface (foot points). They define the trimmed
+        part of the surface that belongs to the face: the mesh triangles mapped to (u, v).
+        Default: found by projection.
+    samples : int
+        Each triangle is split ``samples x samples`` for the area integrals.
+    diagonal : float, optional
+        Scale for the relative figures; default the points' bounding-box diagonal.
+
+    Returns
+    -------
+    Deviation
+    """
+    points = np.asarray(points, dtype=float)
+    triangles = np.asarray(triangles, dtype=np.int64)
+    if points.ndim != 2 or points.shape[1] != 3:
+        raise InputError(f"points must have shape (n, 3), got {points.shape}.")
+    if triangles.ndim != 2 or triangles.shape[1] != 3 or len(triangles) == 0:
+        raise InputError(f"triangles must be a non-empty (m, 3) array, got {triangles.shape}.")
+    if samples < 1:
+        raise InputError(f"samples must be >= 1, got {samples}.")
+    if diagonal is None:
+        diagonal = float(np.linalg.norm(points.max(0) - points.min(0)))
+    if uv is None:
+        u, v, _ = surface.project(points)
+        uv = np.column_stack([u, v])
+    periodic_u = bool(surface.periodic[0])
+    rule = subtriangle_rule(samples)
+    corners = points[triangles]  # (m, 3, 3)
+    area = 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1)
+
+    # Mesh -> surface: quadrature on the mesh triangles, plus the vertices for the max.
+    q = np.einsum("rk,mkc->mrc", rule, corners).reshape(-1, 3)
+    q_uv = np.einsum("rk,mkc->mrc", rule, _unwrap(uv[triangles], periodic_u)).reshape(-1, 2)
+    d_q = surface_distance(surface, q, uv=q_uv)
+    w_q = np.repeat(area / len(rule), len(rule))
+    d_v = surface_distance(surface, points, uv=uv)
+    tot = max(w_q.sum(), 1e-300)
+    rms_to_surface = float(np.sqrt(np.sum(w_q * d_q ** 2) / tot))
+    mean_to_surface = float(np.sum(w_q * d_q) / tot)
+    max_to_surface = float(max(d_q.max(), d_v.max()))
+
+    # Surface -> mesh: the trimmed surface sampled over the mesh's image in (u, v),
+    # weighted by the surface's own area element |Su x Sv| du dv.
+    tuv = _unwrap(uv[triangles], periodic_u)
+    s_uv = np.einsum("rk,mkc->mrc", rule, tuv).reshape(-1, 2)
+    s_pts, su, sv = surface.derivatives(s_uv[:, 0], s_uv[:, 1], order=1)
+    duv_area = 0.5 * np.abs((tuv[:, 1, 0] - tuv[:, 0, 0]) * (tuv[:, 2, 1] - tuv[:, 0, 1])
+                            - (tuv[:, 2, 0] - tuv[:, 0, 0]) * (tuv[:, 1, 1] - tuv[:, 0, 1]))
+    w_s = np.repeat(duv_area / len(rule), len(rule)) * np.linalg.norm(np.cross(su, sv), axis=1)
+    mesh = TriangleMesh(points, triangles)
+    d_s, *_ = mesh.closest(s_pts)
+    # The surface along the face's border, for the max: the lattice on each edge.
+    e_uv = np.einsum("rk,mkc->mrc", lattice(samples), tuv).reshape(-1, 2)
+    d_e, *_ = mesh.closest(surface.evaluate(e_uv[:, 0], e_uv[:, 1]))
+    tot_s = max(w_s.sum(), 1e-300)
+    rms_to_mesh = float(np.sqrt(np.sum(w_s * d_s ** 2) / tot_s))
+    mean_to_mesh = float(np.sum(w_s * d_s) / tot_s)
+    max_to_mesh = float(max(d_s.max(), d_e.max()))
+
+    return Deviation(
+        mean_dist=max(mean_to_surface, mean_to_mesh),
+        mrms=max(rms_to_surface, rms_to_mesh),
+        max_dist=max(max_to_surface, max_to_mesh),
+        rms_to_surface=rms_to_surface,
+        rms_to_mesh=rms_to_mesh,
+        diagonal=float(diagonal),
+        point_deviation=d_v,
+    )

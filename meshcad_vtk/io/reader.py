@@ -1,0 +1,129 @@
+"""``read_fe``: one FE result file -> :class:`~meshcad_vtk.core.mesh.FEMesh`."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..core.mesh import FEMesh
+from ..errors import InputError, MeshReadError
+from . import _compact
+from ._fields import apply_displacement, check_scale, pick_displacement
+from ._meshio import FORMATS, read_meshio
+from .xdmf import check_step, is_time_series, read_time_series, resolve_step
+
+#: File extensions ``read_fe`` accepts.
+SUPPORTED_EXTENSIONS = tuple(sorted(FORMATS))
+
+
+def read_fe(path, *, displacement=None, scale=1.0, step=None) -> FEMesh:
+    """Read an FE mesh (and result) and return its deformed 2-D/3-D cells.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A .vtu, .vtk, .msh (gmsh 2.2 / 4.1), .inp (Abaqus), .med or .xdmf/.xmf file.
+        An XDMF time series is detected and read one step at a time.
+    displacement : str, optional
+        Point field to add to the coordinates, (n, 3) or (n, 2) for a 2-D model.
+        default: None, which detects a 2- or 3-component point field named U, u,
+        displacement, Displacement, DISP or disp; with none found the coordinates are
+        used as they are (many exports are already deformed) and a
+        :class:`~meshcad_vtk.errors.MeshcadWarning` is issued.
+    scale : float, optional
+        Factor on the displacement, finite and > 0. default: 1.0.
+    step : int, optional
+        0-based time-step index; negative counts from the end. default: None, the last
+        step. A file with a single state accepts only None, 0 and -1.
+
+    Returns
+    -------
+    FEMesh
+        ``points`` (n, 3) deformed, ``reference_points`` (n, 3) undeformed when a
+        displacement was applied, ``cells`` by type; only nodes that a kept cell uses
+        (``node_ids`` gives their 0-based index in the file).
+
+    Raises
+    ------
+    MeshReadError
+        Missing, empty, unreadable, truncated or malformed file, unknown extension, or
+        non-finite coordinates.
+    MeshTopologyError
+        No 2-D or 3-D cells, or connectivity out of range.
+    FieldError
+        Displacement field missing, ambiguous, of the wrong shape, or not finite.
+    InputError
+        Bad ``scale`` or ``step``.
+    """
+    scale = check_scale(scale)
+    step = check_step(step)
+    if displacement is not None and not isinstance(displacement, str):
+        raise InputError(f"displacement must be a point-field name or None, got {displacement!r}")
+    path = _check_path(path)
+
+    if path.suffix.lower() in (".xdmf", ".xmf") and is_time_series(path):
+        raw = read_time_series(path, step)
+    else:
+        resolve_step(step, 1, path)
+        raw = read_meshio(path)
+    return _build(raw, path, displacement, scale)
+
+
+def _check_path(path) -> Path:
+    try:
+        p = Path(os.fspath(path))
+    except TypeError as exc:
+        raise InputError(f"path must be a file name, got {path!r}") from exc
+    if not p.exists():
+        raise MeshReadError(f"{p}: no such file")
+    if p.is_dir():
+        raise MeshReadError(f"{p} is a directory, not a mesh file")
+    ext = p.suffix.lower()
+    if ext not in FORMATS:
+        raise MeshReadError(
+            f"{p}: unknown file extension {ext or '(none)'!r}; supported: "
+            f"{', '.join(SUPPORTED_EXTENSIONS)}"
+        )
+    if p.stat().st_size == 0:
+        raise MeshReadError(f"{p} is empty (0 bytes)")
+    return p
+
+
+def _build(raw, path: Path, displacement, scale: float) -> FEMesh:
+    file_points = _compact.points_3d(raw.points, path)
+    n = len(file_points)
+    kept = _compact.select_blocks(raw.blocks, n, path)
+    used, cells, offsets = _compact.compact(raw.blocks, kept, n)
+
+    reference = file_points[used]
+    bad = ~np.isfinite(reference).all(axis=1)
+    if bad.any():
+        raise MeshReadError(
+            f"{path}: {int(bad.sum())} of {len(reference)} nodes have NaN or infinite "
+            f"coordinates (first at file node index {int(used[bad][0])})"
+        )
+
+    point_data = _compact.compact_point_data(raw.point_data, used, n, path)
+    name, vectors = pick_displacement(point_data, displacement, path)
+    if vectors is None:
+        points, reference_points = reference, None
+    else:
+        points = apply_displacement(reference, vectors, scale, name, path)
+        reference_points = reference
+
+    return FEMesh(
+        points=points,
+        cells=cells,
+        cell_data=_compact.concat_cell_data(raw.cell_data, raw.blocks, kept, path),
+        point_data=point_data,
+        cell_sets=_compact.concat_cell_sets(raw.cell_sets, raw.blocks, kept, offsets, path),
+        field_data=dict(raw.field_data),
+        source=str(path),
+        reference_points=reference_points,
+        node_ids=used,
+        displacement=name,
+        scale=scale,
+        time=raw.time,
+    )
