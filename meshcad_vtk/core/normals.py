@@ -1,0 +1,112 @@
+"""Node normals of a triangulated face, second-order accurate.
+
+The paper's angle-weighted normals (eq. 5-6, :func:`walton.vertex_normals`) are only
+first-order accurate on irregular meshes, and Walton's patches inherit that error: with
+them the inserted points are barely better than a spline through the nodes. A local
+quadric fit over each node's two-ring (the osculating-jet idea of Cazals & Pouget 2005)
+gives O(h^2) normals from the same nodes, so the inserted points land an order closer to
+the true surface. Measured on the protocol mesh: see ``tests/test_protocol.py``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from .walton import vertex_normals
+
+#: Fewest neighbours a node needs for its quadric (5 unknowns); a cubic jet needs 12.
+MIN_NEIGHBOURS = 6
+
+
+def _QUADRIC(x, y):
+    return np.stack([x, y, x * x, x * y, y * y], axis=2)
+
+
+def _CUBIC(x, y):
+    return np.stack([x, y, x * x, x * y, y * y, x ** 3, x * x * y, x * y * y, y ** 3], axis=2)
+
+
+def _rings(triangles, n, rings):
+    """Neighbours within ``rings`` edges of each node, padded: (n, c) int and (n, c) mask."""
+    e = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    adj = sp.csr_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
+    adj = ((adj + adj.T) > 0).astype(np.float64)
+    reach = adj.copy()
+    for _ in range(rings - 1):
+        reach = ((reach + reach @ adj) > 0).astype(np.float64)
+    reach = reach.tolil()
+    reach.setdiag(0)
+    reach = reach.tocsr()
+    reach.eliminate_zeros()
+    counts = np.diff(reach.indptr)
+    c = int(counts.max()) if n else 0
+    pos = reach.indptr[:-1, None] + np.arange(c)
+    mask = np.arange(c) < counts[:, None]
+    idx = np.where(mask, reach.indices[np.minimum(pos, max(len(reach.indices) - 1, 0))], 0)
+    return idx, mask
+
+
+def quadric_normals(points, triangles, *, rings=2):
+    """Unit node normals from a local quadric fit.
+
+    In a frame on the angle-weighted normal, fit a height function
+    ``z = d x + e y + (quadratic) + (cubic)`` through the node (FE nodes lie on the
+    surface) to its ``rings``-ring neighbours, by least squares weighted towards the
+    nearer ones; the normal is ``(-d, -e, 1)``. The cubic terms are used where at least 12
+    neighbours carry them; nodes with fewer than 6 keep the angle-weighted normal.
+
+    Parameters
+    ----------
+    points : (n, 3) float
+    triangles : (m, 3) int
+        One face's consistently oriented triangles.
+
+    Returns
+    -------
+    (n, 3) float
+    """
+    points = np.asarray(points, dtype=float)
+    triangles = np.asarray(triangles, dtype=np.int64)
+    n0 = vertex_normals(points, triangles)
+    if len(triangles) == 0:
+        return n0
+    idx, mask = _rings(triangles, len(points), rings)
+    # Local frame (e1, e2, n0) at each node.
+    helper = np.where(np.abs(n0[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
+    e1 = np.cross(n0, helper)
+    e1 /= np.maximum(np.linalg.norm(e1, axis=1, keepdims=True), 1e-300)
+    e2 = np.cross(n0, e1)
+    d = points[idx] - points[:, None, :]  # (n, c, 3)
+    x = np.einsum("ncj,nj->nc", d, e1)
+    y = np.einsum("ncj,nj->nc", d, e2)
+    z = np.einsum("ncj,nj->nc", d, n0)
+    r2 = x * x + y * y
+    h2 = np.where(mask, r2, np.nan)
+    scale = np.nanmedian(h2, axis=1, keepdims=True)
+    scale = np.where(np.isfinite(scale) & (scale > 0), scale, 1.0)
+    w = np.where(mask, np.exp(-r2 / (2.0 * scale)), 0.0)
+    # Columns scaled by the neighbourhood size keep the 5x5 system well conditioned.
+    s = np.sqrt(scale)
+    xs, ys = x / s, y / s
+    cnt = mask.sum(1)
+    coef = np.zeros((len(points), 2))
+    ok = np.zeros(len(points), dtype=bool)
+    # A cubic jet where the neighbourhood carries it (slope error O(h^3)), else a quadric.
+    for cols, need in ((_CUBIC, 12), (_QUADRIC, MIN_NEIGHBOURS)):
+        sel = (cnt >= need) & ~ok
+        if not sel.any():
+            continue
+        basis = cols(xs[sel], ys[sel])  # (k, c, p)
+        ws = w[sel]
+        ata = np.einsum("nc,nci,ncj->nij", ws, basis, basis)
+        atb = np.einsum("nc,nci,nc->ni", ws, basis, z[sel] / s[sel])
+        ata += 1e-10 * np.eye(ata.shape[1]) * np.trace(ata, axis1=1, axis2=2)[:, None, None]
+        sol = np.linalg.solve(ata, atb[..., None])[..., 0]
+        coef[sel] = sol[:, :2]
+        ok |= sel
+    # In scaled coordinates the slope is unchanged: dz/dx = coef[0].
+    nrm = -coef[:, 0:1] * e1 - coef[:, 1:2] * e2 + n0
+    nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-300)
+    good = ok & np.all(np.isfinite(nrm), axis=1)
+    return np.where(good[:, None], nrm, n0)
