@@ -155,10 +155,7 @@ def test_calculix_result_has_a_displacement_block(row):
     assert np.allclose(deck.points, nodes, atol=1e-4 * hi)
 
 
-@pytest.mark.skipif(importlib.util.find_spec("gmsh") is None
-                    or importlib.util.find_spec("skfem") is None
-                    or os.environ.get("MESHCAD_REGEN") != "1",
-                    reason="regeneration needs gmsh + scikit-fem and MESHCAD_REGEN=1")
+@pytest.mark.regen  # collected only with MESHCAD_REGEN=1 (tests/conftest.py)
 def test_regenerate_matches_committed(tmp_path):
     script = SAMPLES / "make_samples.py"
     subprocess.run([sys.executable, str(script), "--out", str(tmp_path)], check=True,

@@ -1,0 +1,127 @@
+"""The ``meshcad`` command line.
+
+Exit codes: 0 done; 2 bad input or options (one line on stderr, no output left behind);
+3 partial (some faces failed; the rest is written and the report says why).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+from ._version import __version__
+from .errors import InputError, MeshcadError
+
+EXIT_OK, EXIT_INPUT, EXIT_PARTIAL = 0, 2, 3
+
+
+class _Progress:
+    """A one-line progress bar on stderr, shown only on a terminal."""
+
+    def __init__(self, stream=None):
+        self.stream = stream or sys.stderr
+        self.enabled = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.t0 = time.perf_counter()
+
+    def __call__(self, fraction, message=""):
+        if not self.enabled:
+            return
+        width = 30
+        done = int(round(width * fraction))
+        self.stream.write(f"\r[{'#' * done}{'.' * (width - done)}] {100 * fraction:5.1f}% "
+                          f"{time.perf_counter() - self.t0:6.1f}s {message:<20}")
+        if fraction >= 1.0:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def _positive_float(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    return value
+
+
+def build_parser():
+    p = argparse.ArgumentParser(prog="meshcad", description=__doc__.splitlines()[0])
+    p.add_argument("--version", action="version", version=f"meshcad {__version__}")
+    sub = p.add_subparsers(dest="command")
+    r = sub.add_parser("reconstruct", help="fit B-spline faces to an FE result")
+    r.add_argument("input", help="FE result: .vtu .vtk .msh .inp .med .xdmf")
+    r.add_argument("-o", "--output", required=True,
+                   help="sampled fitted faces for ParaView (.vtu or .vtk), with point arrays "
+                        "'deviation' and 'face_id'")
+    r.add_argument("--report", help="JSON report (schema in the README)")
+    r.add_argument("--displacement", help="point field to apply (default: detected U/DISP/...)")
+    r.add_argument("--scale", type=_positive_float, default=1.0, help="displacement scale (default 1)")
+    r.add_argument("--step", type=int, help="time step, 0-based; default the last")
+    g = r.add_mutually_exclusive_group()
+    g.add_argument("--face-array", help="integer cell array of face ids on the surface cells")
+    g.add_argument("--feature-angle", type=float, default=30.0,
+                   help="dihedral angle in degrees separating untagged faces (default 30)")
+    r.add_argument("--insertion", choices=["walton", "loop", "none"], default="walton")
+    r.add_argument("--normals", choices=["jet", "angle"], default="jet",
+                   help="node normals for Walton insertion (default jet)")
+    r.add_argument("--degree", type=int, default=3)
+    t = r.add_mutually_exclusive_group()
+    t.add_argument("--tolerance", type=float,
+                   help="absolute fit tolerance (default 1e-4 of each face's diagonal)")
+    t.add_argument("--control-points", type=int, help="fixed control points per direction")
+    r.add_argument("--samples", type=int, default=4, help="samples per mesh triangle edge in the output")
+    return p
+
+
+def _summary(rec, out):
+    rep = rec.report()
+    m = rep["model"]
+    lines = [f"{rep['input']}: {m['faces']} faces, {m['faces_ok']} fitted, "
+             f"{m['faces_failed']} failed, {m['tolerance_missed']} over tolerance"]
+    for f in rep["faces"]:
+        if f["status"] == "failed":
+            lines.append(f"  face {f['id']}: FAILED: {f['reason']}")
+        else:
+            lines.append(
+                f"  face {f['id']:>4}: net {f['control_net'][0]}x{f['control_net'][1]:<3} "
+                f"mean {f['mean_dist']:.3g}  mrms {f['mrms']:.3g}  max {f['max_dist']:.3g}  "
+                f"{f['status']}")
+    lines.append(f"wrote {out}")
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help(sys.stderr)
+        return EXIT_INPUT
+    from .pipeline import reconstruct
+
+    try:
+        ext = os.path.splitext(args.output)[1].lower()
+        if ext not in (".vtu", ".vtk"):
+            raise InputError(f"{args.output}: output must be .vtu or .vtk.")
+        for out in (args.output, args.report):
+            if out:
+                folder = os.path.dirname(os.path.abspath(out))
+                if not os.path.isdir(folder) or not os.access(folder, os.W_OK):
+                    raise InputError(f"{out}: cannot write to folder {folder}.")
+        rec = reconstruct(args.input, displacement=args.displacement, scale=args.scale,
+                          step=args.step, face_array=args.face_array,
+                          feature_angle=args.feature_angle, insertion=args.insertion,
+                          normals=args.normals, degree=args.degree, tolerance=args.tolerance,
+                          control_points=args.control_points, progress=_Progress())
+        rec.write_vtk(args.output, samples=args.samples)
+        if args.report:
+            rec.write_report(args.report)
+    except MeshcadError as exc:
+        print(f"meshcad: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    print(_summary(rec, args.output))
+    return EXIT_PARTIAL if rec.failed else EXIT_OK
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,67 @@
+"""Writing results: sampled surfaces through meshio, reports; always atomically."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from contextlib import contextmanager
+
+import numpy as np
+
+from ..errors import InputError
+
+#: Surface sample formats meshio writes for ParaView.
+SURFACE_FORMATS = {".vtu": "vtu", ".vtk": "vtk"}
+
+
+@contextmanager
+def atomic_path(path):
+    """Yield a temporary path beside ``path``; rename it over ``path`` on success only.
+
+    The directory must exist and be writable, else :class:`InputError` names it.
+    """
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise InputError(f"{path}: output folder {folder} does not exist.")
+    if not os.access(folder, os.W_OK):
+        raise InputError(f"{path}: output folder {folder} is not writable.")
+    suffix = os.path.splitext(path)[1]
+    fd, tmp = tempfile.mkstemp(prefix=".meshcad-", suffix=suffix, dir=folder)
+    os.close(fd)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def atomic_write_text(path, text):
+    """Write ``text`` to ``path`` through a temporary file and a rename."""
+    with atomic_path(path) as tmp:
+        with open(tmp, "w", encoding="utf-8") as fh:
+            fh.write(text)
+
+
+def write_surface(path, points, triangles, *, point_data=None):
+    """Write a triangulated surface with point arrays as .vtu or .vtk (meshio).
+
+    Parameters
+    ----------
+    path : str
+    points : (n, 3) float
+    triangles : (m, 3) int
+    point_data : dict of (n,) or (n, c) arrays, optional
+    """
+    import meshio
+
+    ext = os.path.splitext(os.fspath(path))[1].lower()
+    if ext not in SURFACE_FORMATS:
+        raise InputError(
+            f"{path}: cannot write surface samples as '{ext}'; use one of {', '.join(SURFACE_FORMATS)}.")
+    mesh = meshio.Mesh(np.asarray(points, dtype=float),
+                       [("triangle", np.asarray(triangles, dtype=np.int64))],
+                       point_data={k: np.asarray(v) for k, v in (point_data or {}).items()})
+    with atomic_path(path) as tmp:
+        meshio.write(tmp, mesh, file_format=SURFACE_FORMATS[ext])

@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# Quick start: install meshcad into ./.venv and run the main job on a shipped sample.
+# Fresh Debian/Ubuntu, as root or with sudo; PEP 668 respected (a venv, no system pip).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+SUDO=""; [ "$(id -u)" -eq 0 ] || SUDO="sudo"
+$SUDO apt-get update -qq
+$SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq python3 python3-venv python3-pip >/dev/null
+python3 -m venv .venv
+.venv/bin/pip install -q --upgrade pip
+.venv/bin/pip install -q -e .
+mkdir -p out
+.venv/bin/meshcad reconstruct sample_data/l_bracket_tet4.msh -o out/l_bracket_faces.vtu \
+    --report out/l_bracket_report.json
+echo "Open out/l_bracket_faces.vtu in ParaView and colour by 'deviation'."
