@@ -8,6 +8,7 @@ which meshio 5.3 with numpy 2 writes as ``np.float64(...)``).
 from __future__ import annotations
 
 import warnings
+from pathlib import Path
 
 import meshio
 import numpy as np
@@ -554,3 +555,331 @@ def test_abaqus_element_on_an_unknown_node_label(tmp_path):
         read_fe(path)
     _assert_names_file(info, path)
     assert info.value.__cause__ is not None
+
+
+# ---------------------------------------------------------------- Abaqus decks meshio cannot take
+
+from meshcad_vtk.io import _abaqus  # noqa: E402
+from meshcad_vtk.io._compact import concat_cell_sets  # noqa: E402
+from meshcad_vtk.io._meshio import Block, raw_from_cells  # noqa: E402
+
+# Node labels 1..5 are P[KEPT]; 900 is a reference node far away, in its own *NODE block
+# after the solid as preprocessors write it (meshio alone keeps only the last block).
+REAL_DECK = """*HEADING
+tets, a point mass and axial springs on a reference node
+*NODE, NSET=PART
+{nodes}
+*Element, type=C3D4, elset=Solid
+1, 1, 2, 3, 4
+** a comment inside the block (meshio alone stops the block here)
+2, 2, 3, 4, 5
+*NODE, NSET=REF
+900, 40., 40., 40.
+*ELEMENT, TYPE=MASS, ELSET=MASSES
+101, 900
+*MASS, ELSET=MASSES
+2.5
+*ELEMENT, TYPE=SPRINGA, ELSET=SPRINGS
+201, 5, 900
+202, 4,
+900
+*SPRING, ELSET=SPRINGS
+
+1000.
+*ELSET, ELSET=EALL, GENERATE
+1, 202, 1
+*ELSET, ELSET=BYLABEL
+1, 2, 101, 201, 202
+*ELSET, ELSET=BYNAME
+SOLID, MASSES, SPRINGS
+*ELSET, ELSET=ONLY_SPRINGS
+201, 202
+*NSET, NSET=GAPPY, GENERATE
+1, 900, 1
+*STEP
+*STATIC
+*END STEP
+"""
+
+
+def _deck_nodes(points=P[KEPT]):
+    return "\n".join(f"{k + 1}, " + ", ".join(repr(float(x)) for x in p)
+                     for k, p in enumerate(points))
+
+
+def write_real_deck(tmp_path, deck=REAL_DECK, name="real.inp"):
+    path = tmp_path / name
+    path.write_text(deck.format(nodes=_deck_nodes()))
+    return path
+
+
+def _io_warnings(record, word="ignoring"):
+    return [str(w.message) for w in record
+            if issubclass(w.category, MeshcadWarning) and word in str(w.message)]
+
+
+def test_meshio_alone_fails_on_the_real_deck(tmp_path):
+    # The premise: meshio's reader rejects the whole deck over the MASS element.
+    with pytest.raises(Exception, match="MASS"):
+        meshio.abaqus.read(str(write_real_deck(tmp_path)))
+
+
+def test_real_deck_keeps_the_solid_and_drops_mass_and_springs(tmp_path):
+    path = write_real_deck(tmp_path)
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        mesh = read_fe(path)
+    assert set(mesh.cells) == {"tetra"}
+    np.testing.assert_array_equal(mesh.node_ids, np.arange(5))  # node 900 is not kept
+    np.testing.assert_allclose(mesh.points[mesh.cells["tetra"]], P[TETRA], atol=TOL)
+    assert mesh.points.max() < 1.1  # the reference node never reaches the box
+    dropped = _io_warnings(record)
+    assert len(dropped) == 1, dropped
+    assert "MASS x1" in dropped[0] and "SPRINGA x2" in dropped[0]  # 202 spans 2 lines
+    assert "3 elements" in dropped[0] and str(path) in dropped[0]
+    assert [w.filename for w in record if "ignoring" in str(w.message)] == [__file__]
+
+
+def test_sets_over_dropped_elements_keep_their_solid_part(tmp_path):
+    mesh = quiet_read(write_real_deck(tmp_path))
+    sets = {k: {t: v.tolist() for t, v in d.items()} for k, d in mesh.cell_sets.items()}
+    for name in ("Solid", "EALL", "BYLABEL", "BYNAME"):
+        assert sets[name] == {"tetra": [0, 1]}, name
+    # Sets of dropped elements only are left out, as sets of 1-D cells are.
+    assert not {"MASSES", "SPRINGS", "ONLY_SPRINGS"} & set(sets)
+
+
+def test_element_set_names_are_read_by_label_not_block_position(tmp_path):
+    # meshio alone reads only the first name of "SKIN, SOLID" and puts an ELSET= of the
+    # second block into the first when the first block has no ELSET=.
+    deck = """*NODE
+{nodes}
+*ELEMENT, TYPE=S3
+11, 1, 2, 3
+*ELEMENT, TYPE=C3D4, ELSET=SOLID
+1, 1, 2, 3, 4
+2, 2, 3, 4, 5
+*ELEMENT, TYPE=S3, ELSET=SKIN
+12, 2, 3, 5
+*ELSET, ELSET=ALL
+SKIN, SOLID
+*ELSET, elset=all
+11
+*ELSET, ELSET=LATE
+EARLY
+*ELSET, ELSET=EARLY
+2, 12
+"""
+    mesh = quiet_read(write_real_deck(tmp_path, deck))
+    sets = {k: {t: v.tolist() for t, v in d.items()} for k, d in mesh.cell_sets.items()}
+    assert sets["SOLID"] == {"tetra": [0, 1]}
+    assert sets["SKIN"] == {"triangle": [1]}
+    # Abaqus adds a repeated *ELSET to the set; names are case-insensitive.
+    assert sets["ALL"] == {"tetra": [0, 1], "triangle": [0, 1]}
+    assert "all" not in sets
+    assert sets["LATE"] == sets["EARLY"] == {"tetra": [1], "triangle": [1]}
+
+
+def test_undefined_set_reference_warns_and_reads(tmp_path):
+    deck = "*NODE\n{nodes}\n*ELEMENT, TYPE=C3D4, ELSET=SOLID\n1, 1, 2, 3, 4\n" \
+           "*ELSET, ELSET=ALL\nSOLID, NOSUCH\n"
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        mesh = read_fe(write_real_deck(tmp_path, deck))
+    assert len(_io_warnings(record, "NOSUCH")) == 1
+    np.testing.assert_array_equal(mesh.cell_sets["ALL"]["tetra"], [0])
+
+
+def test_several_node_blocks_and_gappy_nset(tmp_path):
+    # meshio alone: the second *NODE block replaces the first, an *NSET GENERATE over
+    # missing labels raises KeyError.
+    deck = "*NODE\n{nodes}\n*ELEMENT, TYPE=C3D4\n1, 1, 2, 3, 4\n*NODE\n900, 9., 9., 9.\n" \
+           "*ELEMENT, TYPE=T3D2\n7, 5, 900\n*ELEMENT, TYPE=C3D4\n2, 2, 3, 4, 5\n" \
+           "*NSET, NSET=ALL, GENERATE\n1, 900, 1\n"
+    path = write_real_deck(tmp_path, deck)
+    with pytest.raises(Exception):  # noqa: B017 -- meshio raises KeyError here
+        meshio.abaqus.read(str(path))
+    mesh = quiet_read(path)
+    np.testing.assert_allclose(mesh.points[mesh.cells["tetra"]], P[TETRA], atol=TOL)
+
+
+def test_type_case_and_c3d4h_are_read(tmp_path):
+    # meshio alone: the type lookup is case-sensitive and C3D4H maps to an undefined
+    # 'tetra4'; both are 4-node tetrahedra.
+    deck = "*NODE\n{nodes}\n*element, type=c3d4\n1, 1, 2, 3, 4\n" \
+           "*ELEMENT, TYPE=C3D4H\n2, 2, 3, 4, 5\n"
+    mesh = quiet_read(write_real_deck(tmp_path, deck))
+    np.testing.assert_allclose(mesh.points[mesh.cells["tetra"]], P[TETRA], atol=TOL)
+
+
+def test_every_type_meshio_maps_is_kept(tmp_path):
+    table = meshio.abaqus._abaqus.abaqus_to_meshio_type
+    lines = ["*NODE"] + [f"{k}, {k}., 0., 0." for k in range(1, 28)]
+    for label, name in enumerate(table, start=1):
+        n = meshio._common.num_nodes_per_cell.get(table[name], 4)  # C3D4H: 4 nodes
+        lines += [f"*ELEMENT, TYPE={name}", f"{label}, " + ", ".join(map(str, range(1, n + 1)))]
+    path = tmp_path / "all_types.inp"
+    path.write_text("\n".join(lines) + "\n")
+    mesh, _, notes = _abaqus.read(path)
+    assert notes == []
+    expected = [t if t in meshio._common.num_nodes_per_cell else "tetra" for t in table.values()]
+    assert [c.type for c in mesh.cells] == expected
+    assert {"C3D4H", "C3D15"} <= set(table)  # the two meshio cannot read by itself
+
+
+def test_c3d15_wedges_are_read(tmp_path):
+    # Two stacked unit triangles, z = 0 and z = 1, with mid-edge nodes (Abaqus order).
+    corners = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [0, 1, 1]], float)
+    edges = [(0, 1), (1, 2), (2, 0), (3, 4), (4, 5), (5, 3), (0, 3), (1, 4), (2, 5)]
+    pts = np.vstack([corners, [(corners[a] + corners[b]) / 2 for a, b in edges]])
+    deck = "*NODE\n{nodes}\n*ELEMENT, TYPE=C3D15\n1, " + \
+        ", ".join(str(k) for k in range(1, 11)) + ",\n" + \
+        ", ".join(str(k) for k in range(11, 16)) + "\n"
+    path = tmp_path / "wedge.inp"
+    path.write_text(deck.format(nodes=_deck_nodes(pts)))
+    mesh = quiet_read(path)
+    assert set(mesh.cells) == {"wedge15"}
+    np.testing.assert_allclose(mesh.points[mesh.cells["wedge15"][0]], pts, atol=TOL)
+
+
+@pytest.mark.parametrize("etype", ["MASS", "ROTARYI", "SPRING1", "SPRING2", "SPRINGA",
+                                   "DASHPOT1", "DASHPOTA", "CONN3D2", "CONN2D2", "JOINTC",
+                                   "GAPUNI", "CPE4R"])
+def test_unmapped_types_are_dropped_with_one_warning(tmp_path, etype):
+    nodes = {"MASS": "5", "ROTARYI": "5", "SPRING1": "5", "DASHPOT1": "5"}.get(etype, "4, 5")
+    deck = "*NODE\n{nodes}\n*ELEMENT, TYPE=C3D4\n1, 1, 2, 3, 4\n2, 2, 3, 4, 5\n" \
+           f"*ELEMENT, TYPE={etype}, ELSET=X\n10, {nodes}\n11, {nodes}\n"
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        mesh = read_fe(write_real_deck(tmp_path, deck))
+    dropped = _io_warnings(record)
+    assert len(dropped) == 1 and f"{etype} x2" in dropped[0] and "2 elements" in dropped[0]
+    assert len(mesh.cells["tetra"]) == 2
+
+
+def test_deck_of_unmapped_types_only(tmp_path):
+    deck = "*NODE\n{nodes}\n*ELEMENT, TYPE=SPRINGA\n1, 1, 2\n"
+    path = write_real_deck(tmp_path, deck)
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        with pytest.raises(MeshTopologyError, match="no 2-D or 3-D cells"):
+            read_fe(path)
+    assert len(_io_warnings(record, "SPRINGA x1")) == 1
+
+
+def test_no_file_is_left_behind(tmp_path):
+    path = write_real_deck(tmp_path)
+    before = sorted(p.name for p in tmp_path.iterdir())
+    quiet_read(path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+    assert path.read_text() == REAL_DECK.format(nodes=_deck_nodes())  # not rewritten
+
+
+def test_include_and_input_files_are_inlined(tmp_path):
+    (tmp_path / "mesh").mkdir()
+    (tmp_path / "mesh" / "nodes.inp").write_text(
+        "** nodes of the part\n*NODE\n" + _deck_nodes() + "\n")
+    (tmp_path / "mesh" / "tets.dat").write_text("1, 1, 2, 3, 4\n2, 2, 3, 4, 5\n")
+    (tmp_path / "mesh" / "elements.inp").write_text(
+        "*ELEMENT, TYPE=C3D4, ELSET=SOLID, INPUT=tets.dat\n"  # relative to its own deck
+        "*ELEMENT, TYPE=MASS\n101, 5\n")
+    deck = "*HEADING\nincludes\n*INCLUDE, INPUT=mesh/nodes.inp\n" \
+           "*Include, input=\"mesh/elements.inp\"\n*ELSET, ELSET=ALL\nSOLID\n"
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        mesh = read_fe(write_real_deck(tmp_path, deck))
+    assert len(_io_warnings(record, "MASS x1")) == 1
+    np.testing.assert_allclose(mesh.points[mesh.cells["tetra"]], P[TETRA], atol=TOL)
+    np.testing.assert_array_equal(mesh.cell_sets["ALL"]["tetra"], [0, 1])
+
+
+def test_missing_include_names_it(tmp_path):
+    path = write_real_deck(tmp_path, "*NODE\n{nodes}\n*INCLUDE, INPUT=gone.inp\n")
+    with pytest.raises(MeshReadError, match="gone.inp") as info:
+        read_fe(path)
+    _assert_names_file(info, path)
+
+
+def test_include_loop(tmp_path):
+    (tmp_path / "b.inp").write_text("*INCLUDE, INPUT=a.inp\n")
+    path = write_real_deck(tmp_path, "*NODE\n{nodes}\n*INCLUDE, INPUT=b.inp\n", "a.inp")
+    with pytest.raises(MeshReadError, match="loop"):
+        read_fe(path)
+
+
+# ---------------------------------------------------------------- gmsh bookkeeping
+
+# An MSH 4.1 file as gmsh writes it, with $Entities: the surface is bounded by curve 7,
+# the volume by surface 1. meshio keeps those tags as a cell set gmsh:bounding_entities.
+GMSH41_ENTITIES = """$MeshFormat
+4.1 0 8
+$EndMeshFormat
+$PhysicalNames
+2
+2 1 "skin"
+3 2 "solid"
+$EndPhysicalNames
+$Entities
+0 1 1 1
+7 0 0 0 1 1 0 0 0
+1 0 0 0 1 1 1 1 1 1 7
+1 0 0 0 1 1 1 1 2 1 1
+$EndEntities
+$Nodes
+1 5 1 5
+3 1 0 5
+1
+2
+3
+4
+5
+{coords}
+$EndNodes
+$Elements
+2 4 1 4
+2 1 2 2
+1 1 2 3
+2 2 3 5
+3 1 4 2
+3 1 2 3 4
+4 2 3 4 5
+$EndElements
+"""
+
+
+def test_gmsh41_bounding_entities_are_dropped_silently(tmp_path):
+    path = tmp_path / "entities.msh"
+    coords = "\n".join(" ".join(repr(float(x)) for x in p) for p in P[KEPT])
+    path.write_text(GMSH41_ENTITIES.format(coords=coords))
+    assert "gmsh:bounding_entities" in meshio.gmsh.read(str(path)).cell_sets
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        mesh = read_fe(path)
+    assert _io_warnings(record) == []
+    assert set(mesh.cell_sets) == {"skin", "solid"}
+    np.testing.assert_array_equal(mesh.cell_sets["skin"]["triangle"], [0, 1])
+    np.testing.assert_array_equal(mesh.cell_sets["solid"]["tetra"], [0, 1])
+    np.testing.assert_allclose(mesh.points[mesh.cells["tetra"]], P[TETRA], atol=TOL)
+
+
+def test_real_cell_set_warnings_are_kept():
+    cells = [meshio.CellBlock("tetra", TETRA)]
+    raw = raw_from_cells(P, cells, {}, {}, cell_sets={
+        "gmsh:bounding_entities": [np.array([99])], "face_1": [np.array([0])],
+        "face_9": [np.array([5])]})
+    assert set(raw.cell_sets) == {"face_1", "face_9"}
+    blocks = [Block("tetra", TETRA, 3)]
+    with pytest.warns(MeshcadWarning, match="'face_9' cannot be mapped"):
+        sets = concat_cell_sets(raw.cell_sets, blocks, [0], {0: 0}, "x.msh")
+    np.testing.assert_array_equal(sets["face_1"]["tetra"], [0])
+
+
+SAMPLES = sorted((Path(__file__).resolve().parent.parent / "sample_data").glob("*.msh"))
+
+
+@pytest.mark.parametrize("path", SAMPLES, ids=[p.name for p in SAMPLES])
+def test_sample_gmsh_files_read_without_warnings(path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        mesh = read_fe(path)
+    assert mesh.cell_sets and not any(k.startswith("gmsh:") for k in mesh.cell_sets)

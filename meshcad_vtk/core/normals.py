@@ -27,6 +27,25 @@ def _CUBIC(x, y):
     return np.stack([x, y, x * x, x * y, y * y, x ** 3, x * x * y, x * y * y, y ** 3], axis=2)
 
 
+def _border_nodes(triangles, n):
+    """Nodes on an edge used by one triangle only: (n,) bool."""
+    e = np.sort(np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]]), 1)
+    key = e[:, 0] * n + e[:, 1]
+    _, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
+    once = e[cnt[inv.ravel()] == 1]
+    out = np.zeros(n, dtype=bool)
+    out[once.ravel()] = True
+    return out
+
+
+def _pad(idx, mask, c):
+    """Pad padded neighbour arrays to ``c`` columns."""
+    extra = c - idx.shape[1]
+    if extra <= 0:
+        return idx, mask
+    return (np.pad(idx, ((0, 0), (0, extra))), np.pad(mask, ((0, 0), (0, extra))))
+
+
 def _rings(triangles, n, rings):
     """Neighbours within ``rings`` edges of each node, padded: (n, c) int and (n, c) mask."""
     e = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
@@ -72,6 +91,16 @@ def quadric_normals(points, triangles, *, rings=2):
     if len(triangles) == 0:
         return n0
     idx, mask = _rings(triangles, len(points), rings)
+    # Border nodes see only one side: widen their neighbourhood by a ring so the jet has
+    # about as much support as an interior node's.
+    border = _border_nodes(triangles, len(points))
+    if border.any():
+        idx_b, mask_b = _rings(triangles, len(points), rings + 1)
+        c = max(idx.shape[1], idx_b.shape[1])
+        idx, mask = _pad(idx, mask, c)
+        idx_b, mask_b = _pad(idx_b, mask_b, c)
+        idx = np.where(border[:, None], idx_b, idx)
+        mask = np.where(border[:, None], mask_b, mask)
     # Local frame (e1, e2, n0) at each node.
     helper = np.where(np.abs(n0[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
     e1 = np.cross(n0, helper)

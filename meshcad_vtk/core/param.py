@@ -1,8 +1,9 @@
-"""Base parametrizations of a face: plane, cylinder, harmonic (mesh) map.
+"""Base parametrizations of a face: plane, cylinder, harmonic (mesh) map of a disk,
+periodic harmonic map of an annulus.
 
 Each maps the face's points to (u, v) in [0, 1]^2 (u in [0, 1) and periodic for a closed
-cylinder). :func:`parametrize` tries every base that applies and keeps the one with the
-least distortion and no flipped triangles (method.md, "Surface fit").
+cylinder or an annulus). :func:`parametrize` tries every base that applies and keeps the
+one with the least distortion and no flipped triangles (method.md, "Surface fit").
 """
 
 from __future__ import annotations
@@ -20,6 +21,9 @@ from ..errors import InputError, ParametrizationError
 JUDGE_SAMPLE = 3000
 #: A base is rejected when more than this fraction of the face's area maps flipped.
 FLIP_TOLERANCE = 0.0
+#: A plane base below this distortion is a near-isometry: the face is flat, and the plane
+#: beats the annulus map of a flat ring (a washer).
+FLAT_DISTORTION = 1e-2
 
 
 @dataclass
@@ -29,11 +33,11 @@ class Parametrization:
     Attributes
     ----------
     kind : str
-        "plane", "cylinder" or "harmonic".
+        "plane", "cylinder", "harmonic" or "annulus".
     uv : (n, 2) float
         Parameters in [0, 1]^2.
     periodic_u : bool
-        u wraps around (a closed cylinder).
+        u wraps around (a closed cylinder or an annulus).
     distortion : float
         Area-weighted mean of the conformal and area distortion of the map (0 = isometry
         up to scale).
@@ -377,22 +381,7 @@ def harmonic_parametrization(points, triangles, *, corners=None):
         t = length / length[-1] if length[-1] > 0 else np.linspace(0, 1, len(length))
         a, b = np.array(side_uv[s][0], float), np.array(side_uv[s][1], float)
         buv[i0:i1] = a + t[:-1, None] * (b - a)
-    # Mean-value weights: w_ij = (tan(a_ij/2) + tan(b_ij/2)) / |p_i - p_j|, with a, b the
-    # angles at i of the two triangles on edge ij (Floater 2003, eq. 3.4).
-    rows, cols, vals = [], [], []
-    for k in range(3):
-        i, j, l = triangles[:, k], triangles[:, (k + 1) % 3], triangles[:, (k + 2) % 3]
-        eij = points[j] - points[i]
-        eil = points[l] - points[i]
-        lij = np.linalg.norm(eij, axis=1)
-        lil = np.linalg.norm(eil, axis=1)
-        cosang = np.einsum("ij,ij->i", eij, eil) / np.maximum(lij * lil, 1e-300)
-        half_tan = np.tan(0.5 * np.arccos(np.clip(cosang, -1, 1)))
-        rows += [i, i]
-        cols += [j, l]
-        vals += [half_tan / np.maximum(lij, 1e-300), half_tan / np.maximum(lil, 1e-300)]
-    rows, cols, vals = np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
-    w = sp.csr_matrix((vals, (rows, cols)), shape=(n, n))
+    w = _weight_matrix(triangles, _mean_value_weights(points, triangles), n)
     is_b = np.zeros(n, dtype=bool)
     is_b[loop] = True
     inner = np.flatnonzero(~is_b)
@@ -408,7 +397,313 @@ def harmonic_parametrization(points, triangles, *, corners=None):
     return Parametrization("harmonic", uv)
 
 
-def parametrize(points, triangles=None, *, kinds=("plane", "cylinder", "harmonic")):
+def _mean_value_weights(points, triangles):
+    """Floater's mean-value weights, per triangle: (m, 3, 3) float.
+
+    ``w[t, a, b]`` is the weight of corner b in the row of corner a of triangle t:
+    tan(alpha/2) / |p_a - p_b|, alpha the angle at a. Summed over the two triangles on
+    edge ab this is w_ab = (tan(a_ab/2) + tan(b_ab/2)) / |p_a - p_b| (Floater 2003,
+    eq. 3.4). The diagonal is zero.
+    """
+    w = np.zeros((len(triangles), 3, 3))
+    for k in range(3):
+        i, j, l = triangles[:, k], triangles[:, (k + 1) % 3], triangles[:, (k + 2) % 3]
+        eij = points[j] - points[i]
+        eil = points[l] - points[i]
+        lij = np.linalg.norm(eij, axis=1)
+        lil = np.linalg.norm(eil, axis=1)
+        cosang = np.einsum("ij,ij->i", eij, eil) / np.maximum(lij * lil, 1e-300)
+        half_tan = np.tan(0.5 * np.arccos(np.clip(cosang, -1, 1)))
+        w[:, k, (k + 1) % 3] = half_tan / np.maximum(lij, 1e-300)
+        w[:, k, (k + 2) % 3] = half_tan / np.maximum(lil, 1e-300)
+    return w
+
+
+def _cotangent_weights(points, triangles):
+    """Cotangent weights, per triangle: (m, 3, 3) float, symmetric in (a, b).
+
+    ``w[t, a, b]`` = cot(gamma) / 2, gamma the angle of triangle t opposite edge ab: the
+    P1 finite-element stiffness of the Dirichlet energy (Pinkall-Polthier), positive
+    semi-definite on any triangulation though single weights can be negative.
+    """
+    w = np.zeros((len(triangles), 3, 3))
+    for k in range(3):
+        i, j, l = triangles[:, k], triangles[:, (k + 1) % 3], triangles[:, (k + 2) % 3]
+        eli, elj = points[i] - points[l], points[j] - points[l]
+        cross = np.linalg.norm(np.cross(eli, elj), axis=1)
+        cot = np.einsum("ij,ij->i", eli, elj) / np.maximum(cross, 1e-300)
+        w[:, k, (k + 1) % 3] = w[:, (k + 1) % 3, k] = 0.5 * cot
+    return w
+
+
+def _weight_matrix(triangles, w, n):
+    """Assemble per-triangle weights ``w`` (m, 3, 3) into a sparse (n, n) matrix."""
+    a, b = np.nonzero(~np.eye(3, dtype=bool))
+    rows = triangles[:, a].ravel()
+    cols = triangles[:, b].ravel()
+    return sp.csr_matrix((w[:, a, b].ravel(), (rows, cols)), shape=(n, n))
+
+
+def _edge_counts(triangles, n):
+    """Directed edges (3m, 2) of the triangles and how many triangles share each one."""
+    e = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    key = np.sort(e, 1)
+    _, inv, cnt = np.unique(key[:, 0] * n + key[:, 1], return_inverse=True, return_counts=True)
+    return e, cnt[inv.ravel()], len(cnt)
+
+
+def _border_loops(triangles, n):
+    """All border loops of a manifold triangulation, each an ordered vertex array.
+
+    A loop follows the triangles' orientation. Empty list for a closed surface; raises
+    ParametrizationError for a pinched border (a vertex on two border edges out).
+    """
+    e, cnt, _ = _edge_counts(triangles, n)
+    border = e[cnt == 1]
+    if len(border) == 0:
+        return []
+    if np.bincount(border[:, 0], minlength=n).max() > 1:
+        raise ParametrizationError("border is not a set of simple loops (a pinched vertex)")
+    nxt = np.full(n, -1)
+    nxt[border[:, 0]] = border[:, 1]
+    seen = np.zeros(n, dtype=bool)
+    loops = []
+    # A loop over border vertices only (a face's border is small).
+    for start in border[:, 0]:
+        if seen[start]:
+            continue
+        loop = [start]
+        seen[start] = True
+        cur = nxt[start]
+        while cur != start:
+            if cur < 0 or seen[cur]:
+                raise ParametrizationError("border does not close into loops")
+            loop.append(cur)
+            seen[cur] = True
+            cur = nxt[cur]
+        loops.append(np.asarray(loop))
+    return loops
+
+
+def _cut_path(points, triangles, n, loop_a, loop_b):
+    """Shortest edge path (by 3-D length) from ``loop_a`` to ``loop_b``: vertex array
+    starting on loop A, ending on loop B, its inner vertices on neither loop."""
+    from scipy.sparse.csgraph import dijkstra
+
+    e = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    length = np.linalg.norm(points[e[:, 0]] - points[e[:, 1]], axis=1)
+    # Duplicate directed edges would be summed: keep one length per edge (a tiny floor
+    # keeps zero-length edges in the graph).
+    g = sp.coo_matrix((np.maximum(length, 1e-300), (e[:, 0], e[:, 1])), shape=(n, n)).tocsr()
+    g.sum_duplicates()
+    g = g.maximum(g.T)
+    dist, pred, _ = dijkstra(g, directed=False, indices=loop_a, min_only=True,
+                             return_predecessors=True)
+    end = int(loop_b[np.argmin(dist[loop_b])])
+    if not np.isfinite(dist[end]):
+        raise ParametrizationError("the two border loops are not connected")
+    path = [end]
+    # A loop over the path's vertices (tens), not over the mesh.
+    while pred[path[-1]] >= 0 and len(path) <= n:
+        path.append(int(pred[path[-1]]))
+    return np.asarray(path[::-1])
+
+
+def _cut_offsets(triangles, n, path):
+    """Which corners see the far side of the cut: (m, 3) float of 0 / 1.
+
+    Opening the annulus along ``path`` duplicates its vertices. A triangle that holds a
+    cut edge p_i -> p_(i+1) in its own orientation lies left of the path and uses the
+    "+1" copy; the rest of each cut vertex's fan follows by connectivity that does not
+    cross a cut edge.
+    """
+    from scipy.sparse.csgraph import connected_components
+
+    m = len(triangles)
+    inc = sp.csr_matrix((np.ones(3 * m), (triangles.ravel(), np.repeat(np.arange(m), 3))),
+                        shape=(n, m))
+    offset = np.zeros((m, 3))
+    k = len(path) - 1
+    for i, c in enumerate(path):
+        fan = inc.indices[inc.indptr[c]:inc.indptr[c + 1]]
+        ft = triangles[fan]
+        pos = np.argmax(ft == c, axis=1)
+        r = np.arange(len(fan))
+        nxt_v = ft[r, (pos + 1) % 3]  # the corner after c in the triangle's orientation
+        prv_v = ft[r, (pos + 2) % 3]
+        left = np.zeros(len(fan), dtype=bool)
+        right = np.zeros(len(fan), dtype=bool)
+        cut_nb = []
+        if i < k:  # edge c -> p_(i+1)
+            left |= nxt_v == path[i + 1]
+            right |= prv_v == path[i + 1]
+            cut_nb.append(path[i + 1])
+        if i > 0:  # edge p_(i-1) -> c
+            left |= prv_v == path[i - 1]
+            right |= nxt_v == path[i - 1]
+            cut_nb.append(path[i - 1])
+        # Fan triangles joined through a shared spoke (c, x) that is not a cut edge.
+        others = np.concatenate([nxt_v, prv_v])
+        tri_id = np.concatenate([r, r])
+        keep = ~np.isin(others, cut_nb)
+        verts, vid = np.unique(others[keep], return_inverse=True)
+        nf = len(fan)
+        adj = sp.coo_matrix((np.ones(int(keep.sum())), (tri_id[keep], nf + vid.ravel())),
+                            shape=(nf + len(verts), nf + len(verts)))
+        _, comp = connected_components(adj, directed=False)
+        comp = comp[:nf]
+        lc, rc = np.unique(comp[left]), np.unique(comp[right])
+        if len(lc) == 0 or len(rc) == 0 or np.intersect1d(lc, rc).size:
+            raise ParametrizationError(
+                f"the cut from loop to loop does not split the fan of vertex {int(c)}")
+        on_left = np.isin(comp, lc)
+        offset[fan[on_left], pos[on_left]] = 1.0
+    return offset
+
+
+def _periodic_harmonic(triangles, n, c, offset, v, pin):
+    """u with sum_j c_ij (U_j - U_i) = 0 at every vertex, U = u + offset on the corners
+    beyond the cut (a unit jump); u[pin] = 0. Oriented so that (U, v) is positive.
+
+    ``c`` (m, 3, 3) must be symmetric per triangle: then the system is singular only by a
+    constant, and per triangle sum_ab c_ab (o_b - o_a) = 0, so its right-hand side is
+    consistent and the equation dropped at ``pin`` holds too.
+
+    Returns (u, number of triangles against the majority orientation).
+    """
+    cm = _weight_matrix(triangles, c, n)
+    lap = (sp.diags(np.asarray(cm.sum(1)).ravel()) - cm).tocsr()
+    r = np.einsum("tab,tb->ta", c, offset) - c.sum(2) * offset
+    rhs = np.bincount(triangles.ravel(), r.ravel(), minlength=n)
+    keep = np.ones(n, dtype=bool)
+    keep[pin] = False
+    u = np.zeros(n)
+    u[keep] = spla.spsolve(lap[keep][:, keep].tocsc(), rhs[keep])
+    # Orientation from the opened (continuous) corner values.
+    uc = u[triangles] + offset
+    vc = v[triangles]
+    auv = ((uc[:, 1] - uc[:, 0]) * (vc[:, 2] - vc[:, 0])
+           - (uc[:, 2] - uc[:, 0]) * (vc[:, 1] - vc[:, 0]))
+    if np.sum(auv) < 0:
+        u, auv = -u, -auv
+    tiny = 1e-14 * np.abs(auv).max()
+    return u, int(np.count_nonzero(auv < -tiny))
+
+
+def annulus_parametrization(points, triangles):
+    """A periodic harmonic map of an annulus face (two border loops) onto [0, 1) x [0, 1].
+
+    v is the mean-value harmonic function with v = 0 on one loop and v = 1 on the other
+    (the weights of :func:`harmonic_parametrization`). u goes round the tube: it is
+    harmonic everywhere with a unit jump across a cut from loop to loop (the shortest
+    edge path), so u mod 1 is a periodic harmonic coordinate whose iso-lines run from
+    loop to loop, whatever the cut; its borders are free (natural). The jump system is
+    singular by a constant only and consistent for symmetric weights: it is solved with
+    cotangent weights and with the mean-value weights made symmetric, and the map with
+    fewer flipped triangles, then less distortion, is kept. u is flipped, if needed, so
+    that (u, v) is positively oriented on the triangles.
+
+    Parameters
+    ----------
+    points : (n, 3) float
+    triangles : (m, 3) int
+        An oriented, connected triangulation of an annulus using every point.
+
+    Returns
+    -------
+    Parametrization
+        kind "annulus", ``periodic_u`` True; ``info`` holds the two loops ("loops", v = 0
+        first), the cut path ("cut", loop to loop) and the weights u was solved with
+        ("u_weights": "cotangent" or "mean_value").
+
+    Raises
+    ------
+    ParametrizationError
+        No triangles, unused points, not exactly two border loops, or not an annulus.
+    """
+    if triangles is None or len(triangles) == 0:
+        raise ParametrizationError("annulus map needs triangles")
+    points = np.asarray(points, dtype=float)
+    triangles = np.asarray(triangles, dtype=np.int64)
+    n, m = len(points), len(triangles)
+    used = np.zeros(n, dtype=bool)
+    used[triangles.ravel()] = True
+    if not used.all():
+        raise ParametrizationError("points outside the triangulation")
+    _, cnt, n_edges = _edge_counts(triangles, n)
+    if cnt.max() > 2:
+        raise ParametrizationError("triangulation is not manifold (an edge on three triangles)")
+    loops = _border_loops(triangles, n)
+    if len(loops) != 2:
+        raise ParametrizationError(
+            f"annulus map needs exactly two border loops, the face has {len(loops)}")
+    from scipy.sparse.csgraph import connected_components
+
+    adj = sp.coo_matrix((np.ones(2 * m), (triangles[:, [0, 1]].ravel(),
+                                          triangles[:, [1, 2]].ravel())), shape=(n, n))
+    n_parts, _ = connected_components(adj, directed=False)
+    # Euler characteristic V - E + F is 0 for a connected annulus.
+    chi = n - n_edges + m
+    if n_parts != 1 or chi != 0:
+        raise ParametrizationError(
+            f"face is not an annulus ({n_parts} parts, Euler characteristic {chi}, need 1 and 0)")
+    loops.sort(key=lambda lp: int(lp.min()))
+    loop_a, loop_b = loops
+    wt = _mean_value_weights(points, triangles)
+
+    # v: Dirichlet 0 / 1 on the loops, mean-value Laplace inside (Floater 2003, eq. 3.4).
+    w = _weight_matrix(triangles, wt, n)
+    fixed = np.concatenate([loop_a, loop_b])
+    vfix = np.concatenate([np.zeros(len(loop_a)), np.ones(len(loop_b))])
+    is_f = np.zeros(n, dtype=bool)
+    is_f[fixed] = True
+    inner = np.flatnonzero(~is_f)
+    v = np.zeros(n)
+    v[fixed] = vfix
+    if len(inner):
+        wi = w[inner]
+        lap = sp.diags(np.asarray(wi.sum(1)).ravel()) - wi[:, inner]
+        v[inner] = spla.spsolve(lap.tocsc(), wi[:, fixed] @ vfix)
+
+    # u: harmonic with a unit jump across a cut from loop to loop (the one period of a
+    # harmonic 1-form), borders free.
+    path = _cut_path(points, triangles, n, loop_a, loop_b)
+    off = _cut_offsets(triangles, n, path)
+    # Two weightings: cotangent is the Dirichlet energy itself (a surface of revolution
+    # gets u = angle / 2 pi exactly) but single weights can be negative on obtuse meshes;
+    # symmetrised mean-value weights are positive. Keep the one with fewer flips, then
+    # less distortion.
+    best = None
+    for name, c in (("cotangent", _cotangent_weights(points, triangles)),
+                    ("mean_value", 0.5 * (wt + wt.transpose(0, 2, 1)))):
+        u, flipped = _periodic_harmonic(triangles, n, c, off, v, path[0])
+        uv = np.column_stack([np.mod(u, 1.0), v])
+        uv[uv[:, 0] >= 1.0, 0] = 0.0  # mod can round a tiny negative up to 1.0
+        seam = np.ptp(uv[triangles, 0], axis=1) > 0.5
+        score = (flipped, distortion(points, triangles[~seam], uv)[0])
+        if best is None or score < best[0]:
+            best = (score, uv, name)
+    _, uv, weights = best
+    return Parametrization("annulus", uv, periodic_u=True,
+                           info={"loops": (loop_a, loop_b), "cut": path, "u_weights": weights})
+
+
+def _prefer(cand, best):
+    """Whether flip-free ``cand`` should replace the flip-free ``best`` so far."""
+    if best is None:
+        return True
+    if cand.periodic_u != best.periodic_u:
+        per, other = (cand, best) if cand.periodic_u else (best, cand)
+        # A periodic base (cylinder, annulus) is the only one for a closed (annular) face:
+        # prefer it. Except that a flat ring keeps its plane, an isometry, over the annulus
+        # map (the cylinder map refuses a flat face itself).
+        flat = (per.kind == "annulus" and other.kind == "plane"
+                and other.distortion < FLAT_DISTORTION)
+        return cand is (other if flat else per)
+    return cand.distortion < best.distortion
+
+
+def parametrize(points, triangles=None, *, kinds=("plane", "cylinder", "harmonic", "annulus")):
     """Pick the base with the least distortion and no flipped triangles.
 
     Parameters
@@ -416,7 +711,10 @@ def parametrize(points, triangles=None, *, kinds=("plane", "cylinder", "harmonic
     points : (n, 3) float
     triangles : (m, 3) int, optional
         The face's triangulation. Without it, a Delaunay triangulation on the best-fit
-        plane judges the candidates, and the harmonic map is not tried.
+        plane judges the candidates, and the harmonic and annulus maps are not tried.
+    kinds : sequence of str, keyword-only
+        Bases to try, from "plane", "cylinder", "harmonic" (disk faces) and "annulus"
+        (faces with two border loops).
 
     Returns
     -------
@@ -439,13 +737,14 @@ def parametrize(points, triangles=None, *, kinds=("plane", "cylinder", "harmonic
         "plane": lambda: plane_parametrization(points, triangles),
         "cylinder": lambda: cylinder_parametrization(points, triangles),
         "harmonic": lambda: harmonic_parametrization(points, triangles),
+        "annulus": lambda: annulus_parametrization(points, triangles),
     }
     unknown = set(kinds) - set(builders)
     if unknown:
         raise InputError(f"Unknown parametrization {sorted(unknown)}; choose from {sorted(builders)}.")
     best, tried = None, {}
     for kind in kinds:
-        if kind == "harmonic" and triangles is None:
+        if kind in ("harmonic", "annulus") and triangles is None:
             continue
         try:
             cand = builders[kind]()
@@ -465,8 +764,7 @@ def parametrize(points, triangles=None, *, kinds=("plane", "cylinder", "harmonic
         tried[kind] = (cand.distortion, cand.flipped)
         if cand.flipped > FLIP_TOLERANCE * len(tri):
             continue
-        # A periodic cylinder is the only base for a closed (annular) face: prefer it.
-        if best is None or cand.periodic_u or (not best.periodic_u and cand.distortion < best.distortion):
+        if _prefer(cand, best):
             best = cand
     if best is None:
         raise ParametrizationError(

@@ -1,18 +1,22 @@
 """meshio -> plain arrays, behind one exception boundary.
 
 meshio's own ``meshio.read`` prints and calls ``sys.exit`` when every candidate format
-fails, so each format's reader module is called directly instead.
+fails, so each format's reader module is called directly instead. Abaqus decks go
+through :mod:`._abaqus` first, which leaves out what meshio's reader cannot take.
 """
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import meshio
 import numpy as np
+from meshio._mesh import topological_dimension
 
-from ..errors import MeshcadError, MeshReadError
+from ..errors import MeshcadError, MeshcadWarning, MeshReadError
+from . import _abaqus
 
 #: File extension -> (format name for messages, meshio submodule with ``read``).
 FORMATS = {
@@ -60,20 +64,33 @@ def block_dim(cell_type: str, cell_block=None) -> int | None:
     if dim is None:
         if cell_type.startswith("polyhedron"):
             return 3
-        dim = meshio.topological_dimension.get(cell_type)
+        dim = topological_dimension.get(cell_type)
     return dim
+
+
+def is_bookkeeping_set(name) -> bool:
+    """True for a cell set meshio fills with gmsh's own bookkeeping, not a user's group.
+
+    meshio's gmsh 4.1 reader stores, per block, the tags of the entities bounding the
+    block's entity as the cell set ``gmsh:bounding_entities``: entity tags, not cell
+    indices. Every ``gmsh:`` name is meshio's (physical groups come as plain names).
+    """
+    return str(name).startswith("gmsh:")
 
 
 def raw_from_cells(points, cells, point_data, cell_data, cell_sets=None, field_data=None,
                    time=None) -> RawMesh:
-    """Wrap meshio's points, ``CellBlock`` list and data dicts as a :class:`RawMesh`."""
+    """Wrap meshio's points, ``CellBlock`` list and data dicts as a :class:`RawMesh`.
+
+    gmsh bookkeeping cell sets (:func:`is_bookkeeping_set`) are left out.
+    """
     blocks = [Block(c.type, c.data, block_dim(c.type, c)) for c in cells]
     return RawMesh(
         points=points,
         blocks=blocks,
         point_data=dict(point_data or {}),
         cell_data=dict(cell_data or {}),
-        cell_sets=dict(cell_sets or {}),
+        cell_sets={k: v for k, v in (cell_sets or {}).items() if not is_bookkeeping_set(k)},
         field_data=dict(field_data or {}),
         time=time,
     )
@@ -83,15 +100,21 @@ def read_meshio(path: Path) -> RawMesh:
     """Read ``path`` with the meshio reader its extension selects.
 
     Every failure inside meshio becomes a :class:`MeshReadError` naming the file, with the
-    original exception chained.
+    original exception chained. What an Abaqus deck held that meshio cannot read (element
+    types, undefined set references) is left out with a
+    :class:`~meshcad_vtk.errors.MeshcadWarning`.
     """
     fmt, module = FORMATS[path.suffix.lower()]
-    reader = getattr(meshio, module).read
+    notes = []
     try:
-        mesh = reader(str(path))
-        return raw_from_cells(
+        if module == "abaqus":
+            mesh, cell_sets, notes = _abaqus.read(path)
+        else:
+            mesh = getattr(meshio, module).read(str(path))
+            cell_sets = mesh.cell_sets
+        raw = raw_from_cells(
             mesh.points, mesh.cells, mesh.point_data, mesh.cell_data,
-            mesh.cell_sets, mesh.field_data,
+            cell_sets, mesh.field_data,
         )
     except MeshcadError:
         raise
@@ -106,3 +129,6 @@ def read_meshio(path: Path) -> RawMesh:
             f"{path}: not a readable {fmt} file ({describe(exc)}); it is corrupt, "
             "truncated or not a mesh"
         ) from exc
+    for note in notes:
+        warnings.warn(f"{path}: {note}", MeshcadWarning, stacklevel=3)  # read_fe's caller
+    return raw
