@@ -37,11 +37,13 @@ class _Progress:
         self.stream.flush()
 
 
-def _positive_float(text):
+def _positive_int(text):
     try:
-        value = float(text)
+        value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
     return value
 
 
@@ -56,7 +58,7 @@ def build_parser():
                         "'deviation' and 'face_id'")
     r.add_argument("--report", help="JSON report (schema in the README)")
     r.add_argument("--displacement", help="point field to apply (default: detected U/DISP/...)")
-    r.add_argument("--scale", type=_positive_float, default=1.0, help="displacement scale (default 1)")
+    r.add_argument("--scale", type=float, default=1.0, help="displacement scale (default 1)")
     r.add_argument("--step", type=int, help="time step, 0-based; default the last")
     g = r.add_mutually_exclusive_group()
     g.add_argument("--face-array", help="integer cell array of face ids on the surface cells")
@@ -70,7 +72,7 @@ def build_parser():
     t.add_argument("--tolerance", type=float,
                    help="absolute fit tolerance (default 1e-4 of each face's diagonal)")
     t.add_argument("--control-points", type=int, help="fixed control points per direction")
-    r.add_argument("--samples", type=int, default=4, help="samples per mesh triangle edge in the output")
+    r.add_argument("--samples", type=_positive_int, default=4, help="samples per mesh triangle edge in the output")
     return p
 
 
@@ -106,6 +108,8 @@ def main(argv=None):
         for out in (args.output, args.report):
             if out:
                 folder = os.path.dirname(os.path.abspath(out))
+                if os.path.isdir(out):
+                    raise InputError(f"{out}: is a folder; give a file name.")
                 if not os.path.isdir(folder) or not os.access(folder, os.W_OK):
                     raise InputError(f"{out}: cannot write to folder {folder}.")
         rec = reconstruct(args.input, displacement=args.displacement, scale=args.scale,
@@ -115,7 +119,12 @@ def main(argv=None):
                           control_points=args.control_points, progress=_Progress())
         rec.write_vtk(args.output, samples=args.samples)
         if args.report:
-            rec.write_report(args.report)
+            try:
+                rec.write_report(args.report)
+            except MeshcadError:
+                # All or nothing: no output without its report.
+                os.unlink(args.output)
+                raise
     except MeshcadError as exc:
         print(f"meshcad: error: {exc}", file=sys.stderr)
         return EXIT_INPUT

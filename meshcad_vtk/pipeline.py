@@ -14,8 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._version import __version__
-from .core.boundary import boundary_surface
-from .core.faces import DEFAULT_FEATURE_ANGLE, build_faces, partition
+from .core.faces import DEFAULT_FEATURE_ANGLE, faces_from_mesh
 from .core.fit import fit_surface
 from .core.metrics import deviation, lattice
 from .core.normals import quadric_normals
@@ -153,6 +152,8 @@ class Reconstruction:
         """
         from .core.geometry import TriangleMesh
 
+        if not isinstance(samples, (int, np.integer)) or samples < 1:
+            raise InputError(f"samples must be a positive integer, got {samples!r}.")
         pts, tris, dev, fid = [], [], [], []
         base = 0
         lat = lattice(samples)
@@ -262,7 +263,8 @@ def fit_face(face, *, insertion="walton", level="centroid", normals="jet", degre
         fr.deviation = deviation(surf, face.points, face.triangles, uv=uv)
         fr.surface = surf
         fr.status, fr.reason = rep.status, rep.reason
-    except (MeshcadError, ValueError, RuntimeError, np.linalg.LinAlgError) as exc:
+    except (MeshcadError, ValueError, RuntimeError, IndexError, np.linalg.LinAlgError) as exc:
+        # A face that fails must not sink the model: report it and carry on.
         fr.status, fr.reason = "failed", f"{type(exc).__name__}: {exc}"
     fr.seconds = time.perf_counter() - t0
     return fr
@@ -275,9 +277,7 @@ def reconstruct_mesh(mesh, *, face_array=None, feature_angle=DEFAULT_FEATURE_ANG
     _check_options(insertion, normals, degree, tolerance, control_points)
     timings = {} if timings is None else timings
     t0 = time.perf_counter()
-    boundary = boundary_surface(mesh)
-    labels, names = partition(boundary, mesh, face_array=face_array, feature_angle=feature_angle)
-    faces = build_faces(boundary, labels, names)
+    faces = faces_from_mesh(mesh, face_array=face_array, feature_angle=feature_angle)
     timings["faces"] = time.perf_counter() - t0
     results = []
     for i, face in enumerate(faces):
@@ -331,6 +331,7 @@ def reconstruct(path, *, displacement=None, scale=1.0, step=None, face_array=Non
     from .io import read_fe
 
     t0 = time.perf_counter()
+    # Options first, so a typo fails before a long read.
     _check_options(insertion, normals, degree, tolerance, control_points)
     mesh = read_fe(path, displacement=displacement, scale=scale, step=step)
     timings = {"read": time.perf_counter() - t0}

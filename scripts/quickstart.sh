@@ -10,6 +10,9 @@ python3 -m venv .venv
 .venv/bin/pip install -q --upgrade pip
 .venv/bin/pip install -q -e .
 mkdir -p out
+status=0
 .venv/bin/meshcad reconstruct sample_data/l_bracket_tet4.msh -o out/l_bracket_faces.vtu \
-    --report out/l_bracket_report.json
+    --report out/l_bracket_report.json || status=$?
+# Exit 3: some faces failed; the rest is written and the report says which and why.
+[ "$status" -eq 0 ] || [ "$status" -eq 3 ] || exit "$status"
 echo "Open out/l_bracket_faces.vtu in ParaView and colour by 'deviation'."

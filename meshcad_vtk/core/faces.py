@@ -214,11 +214,15 @@ def _surface_tags(mesh: FEMesh, face_array):
             if on_surface:
                 per_type = {t: by_type[t] for t in on_surface}
                 source = name
+                phys_names = {}
+                for pname, val in mesh.field_data.items():
+                    val = np.ravel(val)
+                    if len(val) >= 2 and int(val[1]) == 2:
+                        phys_names[int(val[0])] = str(pname)
                 if name == "gmsh:physical":
-                    for pname, val in mesh.field_data.items():
-                        val = np.ravel(val)
-                        if len(val) >= 2 and int(val[1]) == 2:
-                            names[int(val[0])] = str(pname)
+                    names.update(phys_names)
+                else:
+                    names.update(_names_through_physical(mesh, per_type, phys_names))
                 break
         if per_type is None:
             per_type = _cell_set_tags(mesh, surf_types, names)
@@ -234,6 +238,20 @@ def _surface_tags(mesh: FEMesh, face_array):
         keys.append(key)
         values.append(_as_tag_values(vals, source, t, len(conn)))
     return np.concatenate(keys), np.concatenate(values), names, source
+
+
+def _names_through_physical(mesh: FEMesh, geometrical: dict, phys_names: dict) -> dict:
+    """Names of gmsh entities: the physical group's name where an entity (CAD face) lies
+    in exactly one named physical surface group."""
+    phys = mesh.cell_data.get("gmsh:physical", {})
+    pairs = [np.column_stack([np.ravel(g), np.ravel(phys[t])]).astype(np.int64)
+             for t, g in geometrical.items() if t in phys and len(np.ravel(phys[t])) == len(np.ravel(g))]
+    if not pairs or not phys_names:
+        return {}
+    uniq = np.unique(np.concatenate(pairs), axis=0)
+    ent, count = np.unique(uniq[:, 0], return_counts=True)
+    single = set(ent[count == 1].tolist())
+    return {int(g): phys_names[int(p)] for g, p in uniq if int(g) in single and int(p) in phys_names}
 
 
 def _cell_set_tags(mesh: FEMesh, surf_types: list[str], names: dict) -> dict:
@@ -604,6 +622,8 @@ def faces_from_mesh(mesh: FEMesh, *, face_array: str | None = None,
         Every face, however small, by increasing id. Point indices in ``neighbours``
         refer to ``boundary_surface(mesh).points``.
     """
+    if not isinstance(mesh, FEMesh):
+        raise InputError(f"faces_from_mesh needs an FEMesh (from read_fe), got {type(mesh).__name__}.")
     boundary = boundary_surface(mesh)
     labels, names = partition(boundary, mesh, face_array=face_array, feature_angle=feature_angle)
     return build_faces(boundary, labels, names)

@@ -27,10 +27,16 @@ def atomic_path(path):
     if not os.access(folder, os.W_OK):
         raise InputError(f"{path}: output folder {folder} is not writable.")
     suffix = os.path.splitext(path)[1]
+    if os.path.isdir(path):
+        raise InputError(f"{path}: is a folder; give a file name.")
     fd, tmp = tempfile.mkstemp(prefix=".meshcad-", suffix=suffix, dir=folder)
     os.close(fd)
     try:
         yield tmp
+        # mkstemp makes the file private (0600); give it the mode a plain open() would.
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
@@ -40,8 +46,11 @@ def atomic_path(path):
 def atomic_write_text(path, text):
     """Write ``text`` to ``path`` through a temporary file and a rename."""
     with atomic_path(path) as tmp:
-        with open(tmp, "w", encoding="utf-8") as fh:
-            fh.write(text)
+        try:
+            with open(tmp, "w", encoding="utf-8") as fh:
+                fh.write(text)
+        except OSError as exc:
+            raise InputError(f"{path}: cannot write ({exc}).") from exc
 
 
 def write_surface(path, points, triangles, *, point_data=None):
@@ -64,4 +73,7 @@ def write_surface(path, points, triangles, *, point_data=None):
                        [("triangle", np.asarray(triangles, dtype=np.int64))],
                        point_data={k: np.asarray(v) for k, v in (point_data or {}).items()})
     with atomic_path(path) as tmp:
-        meshio.write(tmp, mesh, file_format=SURFACE_FORMATS[ext])
+        try:
+            meshio.write(tmp, mesh, file_format=SURFACE_FORMATS[ext])
+        except OSError as exc:
+            raise InputError(f"{path}: cannot write ({exc}).") from exc

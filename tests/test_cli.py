@@ -1,0 +1,161 @@
+"""The meshcad command: outputs, report schema, exit codes, bad inputs."""
+
+import json
+import os
+
+import meshio
+import numpy as np
+import pytest
+
+from meshcad_vtk import __version__
+from meshcad_vtk.cli import main
+from meshcad_vtk.errors import FitError
+
+REPORT_FACE_KEYS = {"id", "name", "points", "inserted", "control_net", "mean_dist", "mrms",
+                    "max_dist", "tolerance_met", "seconds", "status", "reason"}
+
+
+def box_mesh(n=4, size=(2.0, 1.0, 1.0)):
+    """A structured tetrahedral box with a smooth displacement field U."""
+    g = [np.linspace(0, s, n + 1) for s in size]
+    x, y, z = np.meshgrid(*g, indexing="ij")
+    pts = np.column_stack([x.ravel(), y.ravel(), z.ravel()])
+    idx = np.arange(len(pts)).reshape(n + 1, n + 1, n + 1)
+    c = np.stack([idx[:-1, :-1, :-1], idx[1:, :-1, :-1], idx[1:, 1:, :-1], idx[:-1, 1:, :-1],
+                  idx[:-1, :-1, 1:], idx[1:, :-1, 1:], idx[1:, 1:, 1:], idx[:-1, 1:, 1:]], -1).reshape(-1, 8)
+    # Kuhn's six tetrahedra around the 0-6 diagonal: conforming between neighbours.
+    tets = np.concatenate([c[:, [0, 1, 2, 6]], c[:, [0, 2, 3, 6]], c[:, [0, 3, 7, 6]],
+                           c[:, [0, 7, 4, 6]], c[:, [0, 4, 5, 6]], c[:, [0, 5, 1, 6]]])
+    u = np.column_stack([0.01 * pts[:, 0] ** 2, np.zeros(len(pts)), 0.02 * pts[:, 0] * pts[:, 1]])
+    return pts, tets, u
+
+
+@pytest.fixture
+def box_vtu(tmp_path):
+    pts, tets, u = box_mesh()
+    path = tmp_path / "box.vtu"
+    meshio.write(path, meshio.Mesh(pts, [("tetra", tets)], point_data={"U": u}))
+    return path
+
+
+def run(args, capsys):
+    code = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    assert __version__ in capsys.readouterr().out
+
+
+def test_reconstruct_writes_samples_and_report(box_vtu, tmp_path, capsys):
+    out, rep = tmp_path / "faces.vtu", tmp_path / "report.json"
+    code, stdout, _ = run(["reconstruct", box_vtu, "-o", out, "--report", rep], capsys)
+    assert code == 0, stdout
+    report = json.loads(rep.read_text())
+    assert report["model"]["faces"] == 6 and report["model"]["faces_failed"] == 0
+    assert report["displacement"] == "U"
+    for face in report["faces"]:
+        assert REPORT_FACE_KEYS <= set(face)
+        assert face["status"] in ("ok", "tolerance_missed", "plane_fallback")
+        # A box face bent by a quadratic field: the fit follows the mesh closely.
+        assert face["max_dist"] < 1e-3
+    m = meshio.read(out)
+    assert set(m.point_data) >= {"deviation", "face_id"}
+    assert set(np.unique(m.point_data["face_id"])) == {f["id"] for f in report["faces"]}
+    assert np.all(m.point_data["deviation"] >= 0)
+    # Outputs are readable by others, as a plain open() would make them.
+    assert os.stat(out).st_mode & 0o044
+
+
+def bad_file(tmp_path, kind):
+    p = tmp_path / f"bad_{kind}.vtu"
+    if kind == "empty":
+        p.write_bytes(b"")
+    elif kind == "garbage":
+        p.write_bytes(b"this is not a mesh\n" * 10)
+    elif kind == "truncated":
+        pts, tets, u = box_mesh()
+        meshio.write(p, meshio.Mesh(pts, [("tetra", tets)], point_data={"U": u}))
+        data = p.read_bytes()
+        p.write_bytes(data[: len(data) // 2])
+    elif kind == "nan":
+        pts, tets, u = box_mesh()
+        pts[3, 1] = np.nan
+        meshio.write(p, meshio.Mesh(pts, [("tetra", tets)], point_data={"U": u}))
+    elif kind == "nocells":
+        pts, _, u = box_mesh()
+        meshio.write(p, meshio.Mesh(pts, [("vertex", np.arange(len(pts))[:, None])]))
+    elif kind == "missing":
+        pass
+    return p
+
+
+@pytest.mark.parametrize("kind", ["empty", "garbage", "truncated", "nan", "nocells", "missing"])
+def test_bad_input_files_exit_2_with_one_line(kind, tmp_path, capsys):
+    src = bad_file(tmp_path, kind)
+    out = tmp_path / "out.vtu"
+    code, _, err = run(["reconstruct", src, "-o", out], capsys)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("meshcad: error:")
+    assert src.name in lines[0]
+    assert "Traceback" not in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("opts,needle", [
+    (["--displacement", "NOPE"], "NOPE"),
+    (["--scale", "0"], "scale"),
+    (["--scale", "nan"], "scale"),
+    (["--tolerance", "-1"], "tolerance"),
+])
+def test_bad_options_exit_2(opts, needle, box_vtu, tmp_path, capsys):
+    out = tmp_path / "out.vtu"
+    code, _, err = run(["reconstruct", box_vtu, "-o", out, *opts], capsys)
+    assert code == 2 and needle in err and "Traceback" not in err
+    assert not out.exists()
+
+
+def test_unwritable_outputs_exit_2(box_vtu, tmp_path, capsys):
+    code, _, err = run(["reconstruct", box_vtu, "-o", tmp_path / "nowhere" / "out.vtu"], capsys)
+    assert code == 2 and "nowhere" in err
+    folder = tmp_path / "adir"
+    folder.mkdir()
+    out = tmp_path / "out.vtu"
+    code, _, err = run(["reconstruct", box_vtu, "-o", out, "--report", folder], capsys)
+    assert code == 2 and "folder" in err and not out.exists()
+    code, _, err = run(["reconstruct", box_vtu, "-o", tmp_path / "out.step"], capsys)
+    assert code == 2 and ".vtu" in err
+
+
+def test_argparse_rejects_bad_samples(box_vtu, tmp_path):
+    with pytest.raises(SystemExit) as exc:
+        main(["reconstruct", str(box_vtu), "-o", str(tmp_path / "o.vtu"), "--samples", "0"])
+    assert exc.value.code == 2
+
+
+def test_a_failing_face_gives_exit_3_and_the_rest(box_vtu, tmp_path, capsys, monkeypatch):
+    import meshcad_vtk.pipeline as pl
+
+    real = pl.fit_surface
+    calls = {"n": 0}
+
+    def flaky(points, **kw):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise FitError("synthetic failure for the test")
+        return real(points, **kw)
+
+    monkeypatch.setattr(pl, "fit_surface", flaky)
+    out, rep = tmp_path / "faces.vtu", tmp_path / "report.json"
+    code, stdout, _ = run(["reconstruct", box_vtu, "-o", out, "--report", rep], capsys)
+    assert code == 3
+    report = json.loads(rep.read_text())
+    failed = [f for f in report["faces"] if f["status"] == "failed"]
+    assert len(failed) == 1 and "synthetic failure" in failed[0]["reason"]
+    assert report["model"]["faces_ok"] == 5 and out.exists()
+    assert "FAILED" in stdout
