@@ -16,7 +16,7 @@ import numpy as np
 from ._version import __version__
 from .core.faces import DEFAULT_FEATURE_ANGLE, faces_from_mesh
 from .core.fit import fit_surface
-from .core.metrics import deviation, lattice
+from .core.metrics import deviation, lattice, unwrap_periodic
 from .core.normals import quadric_normals
 from .core.walton import INSERT_METHODS, insert_points
 from .errors import InputError, MeshcadError
@@ -163,11 +163,7 @@ class Reconstruction:
                 continue
             f, s = fr.face, fr.surface
             uv = s.fit_report.uv[: len(f.points)]
-            tuv = uv[f.triangles]
-            if s.periodic[0]:
-                ref = tuv[:, :1, 0]
-                tuv = tuv.copy()
-                tuv[:, :, 0] = ref + (np.mod(tuv[:, :, 0] - ref + 0.5, 1.0) - 0.5)
+            tuv = unwrap_periodic(uv[f.triangles], s.periodic[0])
             q = np.einsum("rk,mkc->mrc", lat, tuv).reshape(-1, 2)
             p = s.evaluate(q[:, 0], q[:, 1])
             d, *_ = TriangleMesh(f.points, f.triangles).closest(p)

@@ -93,7 +93,9 @@ def surface_distance(surface, points, *, uv=None):
     return np.linalg.norm(points - closest, axis=1)
 
 
-def _unwrap(tri_uv, periodic_u):
+def unwrap_periodic(tri_uv, periodic_u):
+    """Triangle corner parameters (m, 3, 2) with u unwrapped across a periodic seam, so
+    each triangle's corners lie within half a period of its first corner."""
     if not periodic_u:
         return tri_uv
     tri_uv = tri_uv.copy()
@@ -144,7 +146,7 @@ def deviation(surface, points, triangles, *, uv=None, samples=3, diagonal=None):
 
     # Mesh -> surface: quadrature on the mesh triangles, plus the vertices for the max.
     q = np.einsum("rk,mkc->mrc", rule, corners).reshape(-1, 3)
-    q_uv = np.einsum("rk,mkc->mrc", rule, _unwrap(uv[triangles], periodic_u)).reshape(-1, 2)
+    q_uv = np.einsum("rk,mkc->mrc", rule, unwrap_periodic(uv[triangles], periodic_u)).reshape(-1, 2)
     d_q = surface_distance(surface, q, uv=q_uv)
     w_q = np.repeat(area / len(rule), len(rule))
     d_v = surface_distance(surface, points, uv=uv)
@@ -155,7 +157,7 @@ def deviation(surface, points, triangles, *, uv=None, samples=3, diagonal=None):
 
     # Surface -> mesh: the trimmed surface sampled over the mesh's image in (u, v),
     # weighted by the surface's own area element |Su x Sv| du dv.
-    tuv = _unwrap(uv[triangles], periodic_u)
+    tuv = unwrap_periodic(uv[triangles], periodic_u)
     s_uv = np.einsum("rk,mkc->mrc", rule, tuv).reshape(-1, 2)
     s_pts, su, sv = surface.derivatives(s_uv[:, 0], s_uv[:, 1], order=1)
     duv_area = 0.5 * np.abs((tuv[:, 1, 0] - tuv[:, 0, 0]) * (tuv[:, 2, 1] - tuv[:, 0, 1])
