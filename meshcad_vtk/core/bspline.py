@@ -52,7 +52,9 @@ def find_span(t, k, n, x):
 def basis_functions(t, k, n, x, nderiv=0):
     """Non-zero basis functions of degree ``k`` and their derivatives at ``x``.
 
-    Cox-de Boor recursion over all parameters at once (The NURBS Book, A2.3).
+    Cox-de Boor recursion over all parameters at once (The NURBS Book, eq. 2.5 and 2.9),
+    one degree at a time on the window of active functions, so each level is a handful
+    of array operations whatever the number of parameters.
 
     Returns
     -------
@@ -61,58 +63,50 @@ def basis_functions(t, k, n, x, nderiv=0):
     ders : (nderiv + 1, q, k + 1) float
         ``ders[d, :, j]`` is the d-th derivative of ``N_{span-k+j, k}``.
     """
+    span, ders = _basis_rows(t, k, n, x, nderiv)
+    return span, np.ascontiguousarray(ders.transpose(0, 2, 1))
+
+
+def _basis_rows(t, k, n, x, nderiv=0):
+    """:func:`basis_functions` with the function index first: ders (nderiv + 1, k + 1, q)."""
+    t = np.asarray(t, dtype=float)
     x = np.asarray(x, dtype=float)
     q = x.shape[0]
     span = find_span(t, k, n, x)
-    ndu = np.zeros((k + 1, k + 1, q))
-    ndu[0, 0] = 1.0
-    left = np.zeros((k + 1, q))
-    right = np.zeros((k + 1, q))
-    for j in range(1, k + 1):
-        left[j] = x - t[span + 1 - j]
-        right[j] = t[span + j] - x
-        saved = np.zeros(q)
-        for r in range(j):
-            # Lower triangle holds knot differences, upper holds basis values.
-            ndu[j, r] = right[r + 1] + left[j - r]
-            denom = ndu[j, r]
-            temp = np.divide(ndu[r, j - 1], denom, out=np.zeros(q), where=denom != 0)
-            ndu[r, j] = saved + right[r + 1] * temp
-            saved = left[j - r] * temp
-        ndu[j, j] = saved
     nd = min(nderiv, k)
-    ders = np.zeros((nderiv + 1, q, k + 1))
-    ders[0] = ndu[:, k].T
-    if nd == 0:
-        return span, ders
-    a = np.zeros((2, k + 1, q))
-    for r in range(k + 1):
-        s1, s2 = 0, 1
-        a[0, 0] = 1.0
-        for d in range(1, nd + 1):
-            dval = np.zeros(q)
-            rk, pk = r - d, k - d
-            if r >= d:
-                den = ndu[pk + 1, rk]
-                a[s2, 0] = np.divide(a[s1, 0], den, out=np.zeros(q), where=den != 0)
-                dval = a[s2, 0] * ndu[rk, pk]
-            j1 = 1 if rk >= -1 else -rk
-            j2 = d - 1 if r - 1 <= pk else k - r
-            for j in range(j1, j2 + 1):
-                den = ndu[pk + 1, rk + j]
-                a[s2, j] = np.divide(a[s1, j] - a[s1, j - 1], den, out=np.zeros(q),
-                                     where=den != 0)
-                dval = dval + a[s2, j] * ndu[rk + j, pk]
-            if r <= pk:
-                den = ndu[pk + 1, r]
-                a[s2, d] = np.divide(-a[s1, d - 1], den, out=np.zeros(q), where=den != 0)
-                dval = dval + a[s2, d] * ndu[r, pk]
-            ders[d, :, r] = dval
-            s1, s2 = s2, s1
-    fac = k
+    # Knots around each parameter: tk[m] = t[span - k + m], m = 0 .. 2k + 1 (rows of q).
+    tk = np.take(t, span[None, :] + np.arange(-k, k + 2)[:, None], mode="clip")
+    ders = np.zeros((nderiv + 1, k + 1, q))
+    # levels[j]: degree-j values of N_{span-j .. span}, (j + 1, q); the last is written
+    # straight into ders[0].
+    levels = [np.ones((1, q))]
+    # inv[j][r] = 1 / (t_{i+j} - t_i) for i = span - j + r (0 on an empty span).
+    inv = [None]
+    for j in range(1, k + 1):
+        lo = tk[k - j:k + 1]              # t_i,     r = 0 .. j
+        hi = tk[k:k + j + 1]              # t_{i+j}, r = 0 .. j
+        w = hi - lo
+        np.divide(1.0, w, out=w, where=w > 0)
+        inv.append(w)
+        # N_{i,j} = (x - t_i) / (t_{i+j} - t_i) N_{i,j-1}
+        #         + (t_{i+j+1} - x) / (t_{i+j+1} - t_{i+1}) N_{i+1,j-1}
+        g = w[1:] * levels[-1]
+        cur = ders[0] if j == k else np.empty((j + 1, q))
+        cur[0] = 0.0
+        np.multiply(x - lo[1:], g, out=cur[1:])
+        cur[:-1] += (hi[1:] - x) * g
+        levels.append(cur)
     for d in range(1, nd + 1):
-        ders[d] *= fac
-        fac *= k - d
+        # d-th derivative: raise the degree-(k-d) values d times with the derivative rule
+        # N'_{i,p} = p (N_{i,p-1} / (t_{i+p} - t_i) - N_{i+1,p-1} / (t_{i+p+1} - t_{i+1})).
+        cur = levels[k - d]
+        for p in range(k - d + 1, k + 1):
+            g = p * inv[p][1:] * cur
+            nxt = ders[d] if p == k else np.empty((p + 1, q))
+            nxt[0] = 0.0
+            nxt[1:] = g
+            nxt[:-1] -= g
+            cur = nxt
     return span, ders
 
 
@@ -203,12 +197,14 @@ class BSplineSurface:
         return np.clip(x, lo, hi)
 
     def _basis(self, u, v, nderiv):
+        """Active control rows / columns and 1-D basis at (u, v), function index first:
+        iu (ku + 1, q), iv (kv + 1, q), du (nderiv + 1, ku + 1, q), dv likewise."""
         (tu, tv), (ku, kv) = self.knots, self.degree
         nu, nv = self.shape
-        su, du = basis_functions(tu, ku, nu, self._fold(u, 0), nderiv)
-        sv, dv = basis_functions(tv, kv, nv, self._fold(v, 1), nderiv)
-        iu = su[:, None] - ku + np.arange(ku + 1)
-        iv = sv[:, None] - kv + np.arange(kv + 1)
+        su, du = _basis_rows(tu, ku, nu, self._fold(u, 0), nderiv)
+        sv, dv = _basis_rows(tv, kv, nv, self._fold(v, 1), nderiv)
+        iu = su[None, :] - ku + np.arange(ku + 1)[:, None]
+        iv = sv[None, :] - kv + np.arange(kv + 1)[:, None]
         return iu, iv, du, dv
 
     def derivatives(self, u, v, *, order=1):
@@ -229,18 +225,49 @@ class BSplineSurface:
         if u.shape != v.shape:
             raise InputError(f"u and v must have the same length, got {u.shape} and {v.shape}.")
         iu, iv, du, dv = self._basis(u, v, order)
+        return self._combine(iu, iv, du, dv, order)
+
+    def _combine(self, iu, iv, du, dv, order, transposed=True):
+        """Surface point and derivatives from the 1-D basis of :meth:`_basis`: a list of
+        (q, 3) arrays, or (3, q) ones with ``transposed=False``."""
         nv = self.shape[1]
-        # Gather the (ku+1)(kv+1) active control points of each parameter from the flat net.
-        flat = (iu[:, :, None] * nv + iv[:, None, :]).reshape(len(u), -1)
-        net = np.take(self.control_points.reshape(-1, 3), flat, axis=0)  # (q, (ku+1)(kv+1), 3)
+        ku, kv = iu.shape[0] - 1, iv.shape[0] - 1
+        # Gather the (ku+1)(kv+1) active control points of each parameter from the flat
+        # net, coordinate-major: (3, ku + 1, kv + 1, q).
+        flat = iu[:, None, :] * nv + iv[None, :, :]
+        net = np.take(self.control_points.reshape(-1, 3).T, flat, axis=1, mode="clip")
         pairs = [(0, 0)] if order == 0 else [(0, 0), (1, 0), (0, 1)]
         if order >= 2:
             pairs += [(2, 0), (1, 1), (0, 2)]
+        # Tensor product: contract v first (one partial sum per v-derivative), then u.
+        part = {}
+        for b in sorted({b for _, b in pairs}):
+            acc = net[:, :, 0] * dv[b][0]
+            for j in range(1, kv + 1):
+                acc += net[:, :, j] * dv[b][j]
+            part[b] = acc  # (3, ku + 1, q)
         out = []
         for a, b in pairs:
-            w = (du[a][:, :, None] * dv[b][:, None, :]).reshape(len(u), 1, -1)
-            out.append(np.matmul(w, net)[:, 0])
+            acc = part[b][:, 0] * du[a][0]
+            for i in range(1, ku + 1):
+                acc += part[b][:, i] * du[a][i]
+            out.append(acc.T if transposed else acc)
         return out
+
+    def _foot_points(self, points, u0, v0, iterations, *, first=None, tol=1e-11):
+        """Warm-started Gauss-Newton point inversion that also hands back what the fit
+        reuses at the foot points: ``(u, v, basis, [S, Su, Sv])``, ``basis`` the 1-D basis
+        (values and first derivatives) of :meth:`_basis` at the foot points.
+
+        ``first``: the basis at (u0, v0) when known (same knots, other control points),
+        to skip its evaluation; ``tol``: converged once a step is below ``tol`` of the
+        domain.
+        """
+        u = self._fold(np.asarray(u0, dtype=float).ravel(), 0)
+        v = self._fold(np.asarray(v0, dtype=float).ravel(), 1)
+        u, v, basis, ders = self._newton(points, u, v, iterations, order=1, first=first,
+                                         tol=tol, keep=True)
+        return u, v, basis, [d.T for d in ders]
 
     def evaluate(self, u, v):
         """Points ``S(u, v)``: (q, 3). Parameters outside the domain are clamped (wrapped
@@ -264,8 +291,8 @@ class BSplineSurface:
         v = np.asarray(v, dtype=float).ravel()
         iu, iv, du, dv = self._basis(u, v, 0)
         nv = self.shape[1]
-        cols = (iu[:, :, None] * nv + iv[:, None, :]).reshape(len(u), -1)
-        vals = (du[0][:, :, None] * dv[0][:, None, :]).reshape(len(u), -1)
+        cols = (iu.T[:, :, None] * nv + iv.T[:, None, :]).reshape(len(u), -1)
+        vals = (du[0].T[:, :, None] * dv[0].T[:, None, :]).reshape(len(u), -1)
         rows = np.repeat(np.arange(len(u)), cols.shape[1])
         a = sp.csr_matrix((vals.ravel(), (rows, cols.ravel())), shape=(len(u), self.shape[0] * nv))
         a.sum_duplicates()
@@ -334,54 +361,88 @@ class BSplineSurface:
         idx = idx.reshape(len(p), -1)
         return [(us[idx[:, j]], vs[idx[:, j]]) for j in range(idx.shape[1])]
 
-    def _newton(self, p, u, v, iterations, order=2):
+    def _newton(self, p, u, v, iterations, order=2, first=None, tol=1e-11, keep=False):
         """Minimise |S(u,v) - p|^2 from (u, v), clamped to the domain (wrapped if periodic).
 
         ``order=2`` takes Newton steps (falling back to Gauss-Newton where the Hessian is
         not positive definite); ``order=1`` takes Gauss-Newton steps, cheaper for warm
         starts. The line search is lagged: a trial point is judged by the next iteration's
         evaluation, and a step that raised the distance is halved from the last accepted
-        point, so each iteration costs one evaluation.
+        point, so each iteration costs one evaluation. ``first``: the basis of
+        :meth:`_basis` at (u, v) if known; ``tol``: a step below ``tol`` of the domain
+        has converged. ``keep``: end every point on its last evaluated (accepted)
+        parameters, a converged step left untaken, and return ``(u, v, basis, ders)``
+        there too, so no evaluation follows (ders as (3, q) arrays).
         """
         (u0, u1), (v0, v1) = self.domain
         scale = max(u1 - u0, v1 - v0)
         n = len(p)
+        pt = np.ascontiguousarray(np.asarray(p, dtype=float).T)  # (3, n): rows contiguous
         ua, va = u.copy(), v.copy()  # last accepted
         fa = np.full(n, np.inf)
         su_step = np.zeros(n)
         sv_step = np.zeros(n)
         active = np.ones(n, dtype=bool)
+        every = np.arange(n)
+        n_active = n
+        dot = lambda a, b: a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+        kept = owned = None
         for _ in range(iterations + 1):
-            ia = np.flatnonzero(active)
+            # While every point is active, whole arrays stand in for the index (no gathers).
+            ia = every if n_active == n else np.flatnonzero(active)
             if not len(ia):
                 break
-            ders = self.derivatives(u[ia], v[ia], order=order)
-            r = ders[0] - p[ia]
-            f = np.einsum("qc,qc->q", r, r)
-            ok = f <= fa[ia]
-            # Rejected trials: halve the step from the accepted point.
-            bad = ia[~ok]
-            su_step[bad] *= 0.5
-            sv_step[bad] *= 0.5
-            u[bad] = self._fold(ua[bad] + su_step[bad], 0)
-            v[bad] = self._fold(va[bad] + sv_step[bad], 1)
-            tiny = np.maximum(np.abs(su_step[bad]), np.abs(sv_step[bad])) < 1e-12 * scale
-            active[bad[tiny]] = False
-            u[bad[tiny]], v[bad[tiny]] = ua[bad[tiny]], va[bad[tiny]]
+            sel = slice(None) if n_active == n else ia
+            if first is not None:
+                # The basis at the start parameters is known: only the net is new.
+                basis = first
+                first = None
+            else:
+                basis = self._basis(u[sel], v[sel], order)
+            ders = self._combine(*basis, order, transposed=False)
+            r = ders[0] - pt[:, sel]
+            f = dot(r, r)
+            ok = f <= fa[sel]
+            if ok.all():
+                good, gsel = ia, sel
+            else:
+                # Rejected trials: halve the step from the accepted point.
+                bad = ia[~ok]
+                su_step[bad] *= 0.5
+                sv_step[bad] *= 0.5
+                u[bad] = self._fold(ua[bad] + su_step[bad], 0)
+                v[bad] = self._fold(va[bad] + sv_step[bad], 1)
+                tiny = np.maximum(np.abs(su_step[bad]), np.abs(sv_step[bad])) < 1e-12 * scale
+                active[bad[tiny]] = False
+                u[bad[tiny]], v[bad[tiny]] = ua[bad[tiny]], va[bad[tiny]]
+                good = gsel = ia[ok]
+                f = f[ok]
+                r = r[:, ok]
+                ders = [dd[:, ok] for dd in ders]
+                if keep:
+                    basis = [b[..., ok] for b in basis]
             # Accepted: new step from the derivatives there.
-            good = ia[ok]
-            ua[good], va[good], fa[good] = u[good], v[good], f[ok]
-            r = r[ok]
-            su, sv = ders[1][ok], ders[2][ok]
-            gu = np.einsum("qc,qc->q", r, su)
-            gv = np.einsum("qc,qc->q", r, sv)
-            huu = np.einsum("qc,qc->q", su, su)
-            huv = np.einsum("qc,qc->q", su, sv)
-            hvv = np.einsum("qc,qc->q", sv, sv)
+            ua[gsel], va[gsel], fa[gsel] = u[gsel], v[gsel], f
+            if keep:
+                if kept is None:
+                    kept = [list(basis), list(ders[:3])]  # the first pass accepts all
+                    owned = False
+                else:
+                    if not owned:
+                        kept = [[b.copy() for b in kept[0]], [d.copy() for d in kept[1]]]
+                        owned = True
+                    for dst, src_ in zip(kept[0] + kept[1], list(basis) + list(ders[:3])):
+                        dst[..., gsel] = src_
+            su, sv = ders[1], ders[2]
+            gu = dot(r, su)
+            gv = dot(r, sv)
+            huu = dot(su, su)
+            huv = dot(su, sv)
+            hvv = dot(sv, sv)
             if order >= 2:
-                nuu = huu + np.einsum("qc,qc->q", r, ders[3][ok])
-                nuv = huv + np.einsum("qc,qc->q", r, ders[4][ok])
-                nvv = hvv + np.einsum("qc,qc->q", r, ders[5][ok])
+                nuu = huu + dot(r, ders[3])
+                nuv = huv + dot(r, ders[4])
+                nvv = hvv + dot(r, ders[5])
                 pd = (nuu > 0) & (nuu * nvv - nuv ** 2 > 0)
                 huu, huv, hvv = (np.where(pd, nuu, huu), np.where(pd, nuv, huv),
                                  np.where(pd, nvv, hvv))
@@ -393,12 +454,15 @@ class BSplineSurface:
             step = np.maximum(np.abs(du), np.abs(dv))
             lim = 0.25 * scale
             fac = np.where(step > lim, lim / np.maximum(step, 1e-300), 1.0)
-            su_step[good], sv_step[good] = fac * du, fac * dv
-            u[good] = self._fold(ua[good] + su_step[good], 0)
-            v[good] = self._fold(va[good] + sv_step[good], 1)
+            su_step[gsel], sv_step[gsel] = fac * du, fac * dv
+            u[gsel] = self._fold(ua[gsel] + su_step[gsel], 0)
+            v[gsel] = self._fold(va[gsel] + sv_step[gsel], 1)
             # Converged: the step is negligible; take it without another evaluation.
-            done = good[step * fac < 1e-11 * scale]
+            done = good[step * fac < tol * scale]
             active[done] = False
+            n_active = int(np.count_nonzero(active))
+        if keep:
+            return ua, va, tuple(kept[0]), kept[1]
         # Points still active end on their last accepted parameters.
         still = np.flatnonzero(active)
         u[still], v[still] = ua[still], va[still]

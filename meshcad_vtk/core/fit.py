@@ -5,10 +5,12 @@ correction (method.md "Surface fit"; paper sec. III.D, eq. 38-39).
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
@@ -26,6 +28,14 @@ TOLERANCE_MARGIN = 0.5
 MAX_CONTROL_POINTS = 64
 #: Thin-plate weight relative to the data term (scale-free: both are quadratic in length).
 SMOOTHING = 1e-4
+#: Above this many points, the first net is tried on a seeded subsample of this size (least
+#: squares only): if the tolerance clearly rules it out, the growth step is taken from the
+#: sample's error without a pass over all the points.
+EXPLORE_SAMPLE = 2500
+#: First Marquardt damping, relative to the mean diagonal of A^T A. Steps damped less
+#: than about 1e-3 were rejected on every face tried (each rejection costs a foot-point
+#: pass), so LM starts there.
+LM_DAMPING = 1e-3
 
 
 @dataclass
@@ -51,7 +61,8 @@ class FitReport:
     reason : str
         Why the status is not "ok" (empty when it is).
     history : list of dict
-        One entry per net size tried: net, max distance after least squares and after LM.
+        One entry per net size tried: net, max distance after least squares and after LM;
+        ``sample`` (its size) where a net was judged on a subsample only.
     seconds : float
     """
 
@@ -147,26 +158,273 @@ def smoothing_matrix(net, periodic_u=False):
     return sp.vstack(blocks).tocsr()
 
 
-def _smoothing_weights(a, lmat):
-    """Per-row weights of L that fade where data covers the control points.
+#: Normal systems up to this many unknowns are solved dense (Cholesky); larger ones by
+#: sparse LU without pivoting (they are positive definite). Dense LAPACK above this size
+#: goes multi-threaded, which is slower than SuperLU here and far slower on a busy machine.
+DENSE_UNKNOWNS = 64
 
-    A control point's coverage is the sum of its basis values over the data; where that is
-    a good share of the average, the smoothing row fades to a small fraction, so faces with
-    data everywhere are not biased (method.md: "let it fade where data covers the spans").
+
+class _Rows:
+    """The design matrix A at one set of parameters, kept in its tensor-product form.
+
+    Row i holds the (ku+1)(kv+1) products bu_i (x) bv_i of the 1-D basis values on the
+    control points ``cols[i]``. Rows are grouped in blocks that share one knot cell (so
+    the same columns), at most ``size`` rows each: A^T diag(w) A is then a batch of small
+    dense products, one per block, added into the normal matrix (no sparse products).
+
+    Parameters
+    ----------
+    cu, cv : (q, ku + 1), (q, kv + 1) int
+        Distinct control-point rows / columns of the active functions (periodic u folded).
+    bu, bv : (q, ku + 1), (q, kv + 1) float
+        Basis values.
+    net : (nu, nv)
     """
-    cover = np.asarray(a.sum(0)).ravel()
-    ref = cover.sum() / max(len(cover), 1)
-    # A row involves several control points; it fades only if all of them are covered.
-    lab = abs(lmat)
-    row_cover = np.asarray((lab @ sp.diags(1.0 / np.maximum(cover, 1e-12 * ref))).max(1).todense()).ravel()
-    # row_cover is 1 / (least coverage in the row) up to the stencil weight.
-    least = 1.0 / np.maximum(row_cover, 1e-300)
-    x = least / (0.1 * ref)
-    return 1.0 / (1.0 + x * x) + 1e-3
+
+    def __init__(self, cu, cv, bu, bv, net):
+        q = cu.shape[0]
+        nu, nv = net
+        self.q, self.n = q, nu * nv
+        self.cols = (cu[:, :, None] * nv + cv[:, None, :]).reshape(q, -1)
+        self.vals = (bu[:, :, None] * bv[:, None, :]).reshape(q, -1)
+        # The first active control point names the cell.
+        cell = cu[:, 0] * nv + cv[:, 0]
+        order = np.argsort(cell, kind="stable")
+        cs = cell[order]
+        starts = np.flatnonzero(np.concatenate([[True], cs[1:] != cs[:-1]]))
+        counts = np.diff(np.append(starts, q))
+        size = max(8, int(np.ceil(1.25 * q / len(starts))))
+        per_cell = -(-counts // size)
+        offset = np.concatenate([[0], np.cumsum(per_cell)[:-1]])
+        rank = np.arange(q) - np.repeat(starts, counts)
+        self.order = order
+        self.block = np.repeat(offset, counts) + rank // size
+        self.slot = rank % size
+        nb = int(offset[-1] + per_cell[-1])
+        m = self.cols.shape[1]
+        x = np.zeros((nb, size, m))
+        x[self.block, self.slot] = self.vals[order]
+        self.x = x
+        self.xt = x.transpose(0, 2, 1)
+        self.bcols = np.repeat(self.cols[order[starts]], per_cell, axis=0)  # (nb, m)
+        self._pairs = {}
+
+    def _pad(self, w):
+        """(q, ...) row data -> (blocks, size, ...) in block order, zero padded."""
+        out = np.zeros(self.x.shape[:2] + w.shape[1:])
+        out[self.block, self.slot] = w[self.order]
+        return out
+
+    def pairs(self, stride):
+        """Flat indices (row * stride + col) of every block entry, (blocks * m * m,)."""
+        if stride not in self._pairs:
+            b = self.bcols
+            self._pairs[stride] = (b[:, :, None] * stride + b[:, None, :]).ravel()
+        return self._pairs[stride]
+
+    def block_grams(self, w):
+        """Per-block X^T diag(w) X for row weights ``w`` (q,) (None: unweighted)."""
+        if w is None:
+            return np.matmul(self.xt, self.x)
+        return np.matmul(self.xt, self.x * self._pad(w)[:, :, None])
+
+    def rmatvec(self, r):
+        """A^T r for r (q, k): (n, k)."""
+        y = np.matmul(self.xt, self._pad(r))  # (blocks, m, k)
+        idx = self.bcols.ravel()
+        y = y.reshape(-1, r.shape[1])
+        return np.column_stack([np.bincount(idx, y[:, j], minlength=self.n)
+                                for j in range(r.shape[1])])
+
+    def coverage(self):
+        """Column sums of A: how much data each control point sees, (n,)."""
+        return np.bincount(self.cols.ravel(), self.vals.ravel(), minlength=self.n)
+
+    def trace(self):
+        """trace(A^T A)."""
+        return float(np.einsum("qk,qk->", self.vals, self.vals))
+
+    def diagonal(self):
+        """diag(A^T A), (n,)."""
+        return np.bincount(self.cols.ravel(), (self.vals * self.vals).ravel(), minlength=self.n)
+
+
+def _rows_at(uv, net, degree, periodic_u):
+    """:class:`_Rows` of the fit's basis at parameters uv in [0, 1]^2 (as design_matrix)."""
+    nu, nv = net
+    ku, kv = degree
+    _, cu, bu = _basis_1d(nu, ku, periodic_u, uv[:, 0])
+    _, cv, bv = _basis_1d(nv, kv, False, uv[:, 1])
+    return _Rows(cu, cv, bu, bv, net)
+
+
+class _Smoothing:
+    """The thin-plate term |diag(w) L c|^2 with data-dependent row weights w.
+
+    L^T diag(s) L is a sum over L's rows of s_r l_r l_r^T; each row has a few entries,
+    so the entries' pairwise products are kept and only reweighted per parameter set.
+    """
+
+    def __init__(self, net, periodic_u):
+        self.lmat = smoothing_matrix(net, periodic_u)
+        self.n = net[0] * net[1]
+        lab = abs(self.lmat).tocsr()
+        lab.sort_indices()
+        self.lab = lab
+        coo = self.lmat.tocoo()
+        # Pairs (i, j) of entries in one row: rows r_k, products l_ri l_rj.
+        r, c, v = coo.row, coo.col, coo.data
+        o = np.argsort(r, kind="stable")
+        r, c, v = r[o], c[o], v[o]
+        starts = np.flatnonzero(np.concatenate([[True], r[1:] != r[:-1]]))
+        counts = np.diff(np.append(starts, len(r)))
+        pr, pc, pv, prow = [], [], [], []
+        for cnt in np.unique(counts):
+            sel = starts[counts == cnt]
+            idx = sel[:, None] + np.arange(cnt)  # (rows, cnt)
+            ci, vi = c[idx], v[idx]
+            pr.append(np.repeat(ci, cnt, axis=1).ravel())
+            pc.append(np.tile(ci, (1, cnt)).ravel())
+            pv.append((vi[:, :, None] * vi[:, None, :]).ravel())
+            prow.append(np.repeat(r[sel], cnt * cnt))
+        cat = lambda xs: np.concatenate(xs) if xs else np.zeros(0)
+        self.pr = cat(pr).astype(np.int64)
+        self.pc = cat(pc).astype(np.int64)
+        self.pv = cat(pv)
+        self.prow = cat(prow).astype(np.int64)
+
+    def weights(self, cover):
+        """Per-row weights of L that fade where data covers the control points.
+
+        A control point's coverage is the sum of its basis values over the data; where
+        that is a good share of the average, the smoothing row fades to a small fraction,
+        so faces with data everywhere are not biased (method.md: "let it fade where data
+        covers the spans").
+        """
+        ref = cover.sum() / max(len(cover), 1)
+        lab = self.lab
+        # A row involves several control points; it fades only if all of them are covered.
+        # row_cover is 1 / (least coverage in the row) up to the stencil weight.
+        scaled = lab.data / np.maximum(cover, 1e-12 * ref)[lab.indices]
+        row_cover = np.maximum.reduceat(scaled, lab.indptr[:-1]) if len(scaled) else np.zeros(0)
+        least = 1.0 / np.maximum(row_cover, 1e-300)
+        x = least / (0.1 * ref)
+        return 1.0 / (1.0 + x * x) + 1e-3
+
+    def matrix(self, w, dense=True):
+        """L^T diag(w^2) L: dense (n, n) array or sparse csr."""
+        data = self.pv * (w * w)[self.prow]
+        if dense:
+            return np.bincount(self.pr * self.n + self.pc, data,
+                               minlength=self.n * self.n).reshape(self.n, self.n)
+        return sp.csr_matrix((data, (self.pr, self.pc)), shape=(self.n, self.n))
+
+
+def _smoothing_weights(a, lmat):
+    """Per-row weights of L that fade where data covers the control points (sparse A)."""
+    s = _Smoothing.__new__(_Smoothing)
+    s.lab = abs(lmat).tocsr()
+    s.lab.sort_indices()
+    return s.weights(np.asarray(a.sum(0)).ravel())
+
+
+class _Pattern:
+    """Fixed sparsity of the normal matrices of one net, and where each piece lands.
+
+    Pattern P: control points that share a knot cell, or a smoothing stencil. It is
+    symmetric, so its CSR arrays are its CSC arrays too. The LM system orders unknowns
+    point-major (3 i + coordinate); its entries for the coordinate block (a, b) sit at
+    ``idx3[a][b]``, aligned with P's entries.
+    """
+
+    def __init__(self, net, degree, periodic_u, smooth):
+        nu, nv = net
+        ku, kv = degree
+        n = nu * nv
+        cells_u = np.arange(nu if periodic_u else nu - ku)
+        cells_v = np.arange(nv - kv)
+        cu = cells_u[:, None] + np.arange(ku + 1)
+        if periodic_u:
+            cu = np.mod(cu, nu)
+        cv = cells_v[:, None] + np.arange(kv + 1)
+        cols = (cu[:, None, :, None] * nv + cv[None, :, None, :]).reshape(-1, (ku + 1) * (kv + 1))
+        keys = np.concatenate([(cols[:, :, None] * n + cols[:, None, :]).ravel(),
+                               smooth.pr * n + smooth.pc, np.arange(n) * (n + 1)])
+        self.keys = np.unique(keys)
+        self.n = n
+        self.row = self.keys // n
+        self.col = self.keys % n
+        counts = np.bincount(self.row, minlength=n)
+        self.indptr = np.concatenate([[0], np.cumsum(counts)])
+        self.diag = np.searchsorted(self.keys, np.arange(n) * (n + 1))
+        self.smooth_pos = np.searchsorted(self.keys, smooth.pr * n + smooth.pc)
+        # The 3n system: row 3 I + a holds, for each entry J of P's row I, columns 3 J + b.
+        start = self.indptr[self.row]
+        length = counts[self.row]
+        within = np.arange(len(self.keys)) - start
+        self.idx3 = [[9 * start + a * 3 * length + 3 * within + b for b in range(3)]
+                     for a in range(3)]
+        ptr3 = 9 * self.indptr[:-1, None] + np.arange(3) * 3 * counts[:, None]
+        self.indptr3 = np.append(ptr3.ravel(), 9 * self.indptr[-1])
+        ind3 = np.empty(9 * len(self.keys), dtype=np.int64)
+        for a in range(3):
+            for b in range(3):
+                ind3[self.idx3[a][b]] = 3 * self.col + b
+        self.indices3 = ind3
+        self.diag3 = np.concatenate([self.idx3[a][a][self.diag] for a in range(3)])
+
+    def matrix(self, data, dense):
+        """The n x n matrix with P's entries ``data``."""
+        if dense:
+            m = np.zeros(self.n * self.n)
+            m[self.keys] = data
+            return m.reshape(self.n, self.n)
+        return sp.csc_matrix((data, self.col, self.indptr), shape=(self.n, self.n))
+
+    def matrix3(self, data3, dense):
+        """The 3n x 3n LM matrix with entries ``data3`` (layout of ``idx3``)."""
+        n3 = 3 * self.n
+        m = sp.csc_matrix((data3, self.indices3, self.indptr3), shape=(n3, n3))
+        return m.toarray() if dense else m
+
+
+@functools.lru_cache(maxsize=32)
+def _structure(net, degree, periodic_u):
+    """Smoothing term and sparsity pattern of a net: they depend on its shape only, and
+    faces of one model (and the growth loop) meet the same shapes again. Read-only."""
+    smooth = _Smoothing(net, periodic_u)
+    return smooth, _Pattern(net, degree, periodic_u, smooth)
+
+
+def _spd_solve(m, rhs, what):
+    """Solve the symmetric positive definite system m x = rhs (rhs (n, k)), dense or sparse."""
+    if sp.issparse(m):
+        try:
+            # Positive definite: no pivoting needed, and a symmetric ordering keeps fill low.
+            lu = spla.splu(m, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                           options=dict(SymmetricMode=True))
+        except RuntimeError:
+            try:
+                lu = spla.splu(m, permc_spec="MMD_AT_PLUS_A")
+            except RuntimeError as exc:
+                raise FitError(f"{what} system is singular ({exc})") from exc
+        x = lu.solve(np.ascontiguousarray(rhs))
+    else:
+        try:
+            x = sla.cho_solve(sla.cho_factor(m, check_finite=False), rhs, check_finite=False)
+        except np.linalg.LinAlgError:
+            # Not numerically positive definite (too few points for the net): LU.
+            try:
+                x = sla.solve(m, rhs, check_finite=False)
+            except (np.linalg.LinAlgError, ValueError) as exc:
+                raise FitError(f"{what} system is singular ({exc})") from exc
+    if not np.all(np.isfinite(x)):
+        raise FitError(f"{what} solution is not finite")
+    return x
 
 
 class _Problem:
-    """One net size: design matrices, smoothing, and the solves on it."""
+    """One net size: knots, smoothing, sparsity, and the solves on it."""
 
     def __init__(self, points, net, degree, periodic_u, smoothing):
         self.points = points
@@ -174,41 +432,58 @@ class _Problem:
         self.degree = degree
         self.periodic_u = periodic_u
         self.smoothing = smoothing
-        self.lmat = smoothing_matrix(net, periodic_u)
+        self.smooth, self.pattern = _structure(tuple(net), tuple(degree), bool(periodic_u))
+        self.lmat = self.smooth.lmat
+        nu, nv = net
+        self.knots = (periodic_knots(nu, degree[0]) if periodic_u else clamped_knots(nu, degree[0]),
+                      clamped_knots(nv, degree[1]))
+        self.n = nu * nv
+        # Least squares has n unknowns, LM 3n.
+        self.dense_lsq = self.n <= DENSE_UNKNOWNS
+        self.dense_lm = 3 * self.n <= DENSE_UNKNOWNS
 
-    def _reg(self, a):
-        ata = (a.T @ a).tocsr()
-        w = _smoothing_weights(a, self.lmat)
-        lw = sp.diags(w) @ self.lmat
-        ltl = (lw.T @ lw).tocsr()
-        tr_a = ata.diagonal().sum()
-        tr_l = max(ltl.diagonal().sum(), 1e-300)
-        lam = self.smoothing * tr_a / tr_l
-        return ata, lam * ltl
+    def rows(self, uv):
+        return _rows_at(uv, self.net, self.degree, self.periodic_u)
 
-    def least_squares(self, uv):
-        """Linear least squares for fixed parameters (eq. 39): 3 right-hand sides, one LU."""
-        a, knots = design_matrix(uv, self.net, self.degree, self.periodic_u)
-        ata, reg = self._reg(a)
-        m = (ata + reg).tocsc()
-        try:
-            solve = spla.factorized(m)
-        except RuntimeError as exc:
-            raise FitError(f"least-squares system is singular ({exc})") from exc
-        rhs = a.T @ self.points
-        c = np.column_stack([solve(rhs[:, j]) for j in range(3)])
-        return c, knots
+    def _positions(self, rows):
+        """Where each block entry of ``rows`` lands among the pattern's entries."""
+        if getattr(rows, "_pos_of", None) is not self:
+            rows._pos = np.searchsorted(self.pattern.keys, rows.pairs(self.n))
+            rows._pos_of = self
+        return rows._pos
 
-    def surface(self, c, knots):
+    def _gram(self, rows, w=None):
+        """A^T diag(w) A as data on the pattern."""
+        return np.bincount(self._positions(rows), rows.block_grams(w).ravel(),
+                           minlength=len(self.pattern.keys))
+
+    def _reg(self, rows):
+        """lam L^T W^2 L as data on the pattern, lam scaling the smoothing to the data term
+        (scale-free)."""
+        sm, pat = self.smooth, self.pattern
+        w = sm.weights(rows.coverage())
+        ltl = np.bincount(pat.smooth_pos, sm.pv * (w * w)[sm.prow], minlength=len(pat.keys))
+        tr_l = max(float(ltl[pat.diag].sum()), 1e-300)
+        lam = self.smoothing * rows.trace() / tr_l
+        return lam * ltl
+
+    def least_squares(self, rows):
+        """Linear least squares for fixed parameters (eq. 39): 3 right-hand sides, one
+        factorisation."""
+        m = self.pattern.matrix(self._gram(rows) + self._reg(rows), self.dense_lsq)
+        rhs = rows.rmatvec(self.points)
+        return _spd_solve(m, rhs, "least-squares"), self.knots
+
+    def surface(self, c, knots=None):
         nu, nv = self.net
         net = c.reshape(nu, nv, 3)
         if self.periodic_u:
             net = np.concatenate([net, net[: self.degree[0]]], axis=0)
-        return BSplineSurface(net, knots, self.degree, periodic=(self.periodic_u, False))
+        return BSplineSurface(net, self.knots, self.degree, periodic=(self.periodic_u, False))
 
-    def greville(self, knots):
+    def greville(self, knots=None):
         """Greville abscissae (u*, v*) of every distinct control point, (nu * nv, 2)."""
-        (tu, tv), (ku, kv) = knots, self.degree
+        (tu, tv), (ku, kv) = self.knots, self.degree
         nu, nv = self.net
         gu = np.array([tu[j + 1:j + ku + 1].mean() for j in range(nu)])
         gv = np.array([tv[j + 1:j + kv + 1].mean() for j in range(nv)])
@@ -217,46 +492,55 @@ class _Problem:
         uu, vv = np.meshgrid(gu, gv, indexing="ij")
         return np.column_stack([uu.ravel(), vv.ravel()])
 
-    def lm_step(self, uv, dirs, c, mu_rel):
-        """One Levenberg-Marquardt step on orthogonal distances (eq. 38).
+    def lm_system(self, rows, dirs, c, foot):
+        """The Levenberg-Marquardt normal system at a foot-point state (eq. 38), undamped.
 
         At a foot point the derivative of a point's distance with respect to the control
         points is e_i^T A_i (e_i the unit residual; the parameter derivative vanishes
         there), so Gauss-Newton is the tangent-distance system
         sum_i A_i^T (e_i e_i^T) A_i. A small point-distance share beta keeps the tangential
-        directions determined; mu is the Marquardt damping, relative to the mean diagonal.
+        directions determined. The six coordinate blocks sum_i e_ia e_ib A_i^T A_i come
+        from the per-cell products of :class:`_Rows`, straight into the fixed pattern.
+
+        Returns (H data, gradient, damping scale): the step solves (H + mu scale I) d = -g
+        with unknowns point-major (3 i + coordinate).
         """
-        a, _ = design_matrix(uv, self.net, self.degree, self.periodic_u)
-        ata, reg = self._reg(a)
         beta = 0.02
-        ncp = a.shape[1]
-        at = a.T.tocsr()
-        blocks = [[None] * 3 for _ in range(3)]
+        pat = self.pattern
+        reg = self._reg(rows)
+        data3 = np.empty(9 * len(pat.keys))
         for i in range(3):
             for j in range(i, 3):
                 w = dirs[:, i] * dirs[:, j]
-                h = (at @ (a.multiply(w[:, None]))).tocsr()
                 if i == j:
-                    h = h + beta * ata
-                blocks[i][j] = h
+                    w = w + beta
+                g = self._gram(rows, w)
+                if i == j:
+                    g += reg
+                data3[pat.idx3[i][j]] = g
                 if i != j:
-                    blocks[j][i] = h.T
-        mu = mu_rel * float(max(ata.diagonal().mean(), 1e-300))
-        for i in range(3):
-            blocks[i][i] = blocks[i][i] + reg + mu * sp.identity(ncp)
-        h = sp.bmat(blocks, format="csc")
-        # Gradient of the residual energy plus smoothing, at the current c.
-        r = a @ c - self.points  # (q, 3)
+                    data3[pat.idx3[j][i]] = g
+        scale = float(max(rows.diagonal().mean(), 1e-300))
+        # Gradient of the residual energy plus smoothing, at the current c (A c = foot).
+        r = foot - self.points  # (q, 3)
         rn = np.einsum("qc,qc->q", dirs, r)
-        grad = np.concatenate([at @ (dirs[:, i] * rn + beta * r[:, i]) + reg @ c[:, i]
-                               for i in range(3)])
-        try:
-            delta = spla.spsolve(h, -grad, permc_spec="MMD_AT_PLUS_A")
-        except RuntimeError as exc:
-            raise FitError(f"LM system is singular ({exc})") from exc
-        if not np.all(np.isfinite(delta)):
-            raise FitError("LM step is not finite")
-        return c + delta.reshape(3, ncp).T
+        g = rows.rmatvec(dirs * rn[:, None] + beta * r) + pat.matrix(reg, False) @ c
+        return data3, g.ravel(), scale
+
+    def lm_solve(self, system, c, mu_rel):
+        """One damped step of :meth:`lm_system`: the new control points."""
+        data3, grad, scale = system
+        data = data3.copy()
+        data[self.pattern.diag3] += mu_rel * scale
+        m = self.pattern.matrix3(data, self.dense_lm)
+        delta = _spd_solve(m, -grad[:, None], "LM")[:, 0]
+        return c + delta.reshape(self.n, 3)
+
+    def lm_step(self, uv, dirs, c, mu_rel):
+        """One Levenberg-Marquardt step on orthogonal distances (eq. 38) at parameters uv."""
+        rows = self.rows(uv)
+        foot = self.surface(c).evaluate(uv[:, 0], uv[:, 1])
+        return self.lm_solve(self.lm_system(rows, dirs, c, foot), c, mu_rel)
 
 
 def _validate(points, degree, size, tolerance, triangles):
@@ -380,51 +664,95 @@ def _cap(net, n_points, degree):
     return nu, nv
 
 
-def _orthogonal(surf, points, uv, newton=4):
-    """Parameter correction: foot points from the current parameters (point inversion)."""
-    u, v, closest = surf.project(points, u0=uv[:, 0], v0=uv[:, 1], iterations=newton, order=1)
-    d = np.linalg.norm(points - closest, axis=1)
-    return np.column_stack([u, v]), d, closest
+#: Foot-point iterations stop once a parameter step is below this share of the domain: far
+#: below any tolerance (the distance changes at second order in the step).
+FOOT_TOL = 1e-9
 
 
-def _least_squares_stage(prob, points, uv, rounds=2):
+def _orthogonal(surf, points, uv, newton=4, prob=None, first=None):
+    """Parameter correction: foot points from the current parameters (point inversion).
+
+    Returns (uv, distances, foot points); with ``prob`` also the state the next solve
+    reuses: the unit normals and the surface basis at the foot points (the design rows
+    come from it), all from the Newton pass's own last evaluation. ``first``
+    is the basis at ``uv`` when known (from the previous surface on the same knots).
+    """
+    tol = FOOT_TOL if prob is not None else 1e-11
+    u, v, basis, (foot, su, sv) = surf._foot_points(points, uv[:, 0], uv[:, 1], newton,
+                                                    first=first, tol=tol)
+    d = np.linalg.norm(points - foot, axis=1)
+    uv = np.column_stack([u, v])
+    if prob is None:
+        return uv, d, foot
+    n = np.cross(su, sv)
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    return uv, d, foot, n, basis
+
+
+def _rows_of(prob, basis):
+    """:class:`_Rows` from a surface basis of :meth:`BSplineSurface._basis` on prob's net."""
+    iu, iv, du, dv = basis
+    if prob.periodic_u:
+        iu = np.mod(iu, prob.net[0])
+    return _Rows(iu.T, iv.T, du[0].T, dv[0].T, prob.net)
+
+
+class _State(dict):
+    """A fit state; its design rows are built on first use (rejected LM trials never
+    need them)."""
+
+    def __missing__(self, key):
+        if key != "rows":
+            raise KeyError(key)
+        self["rows"] = rows = _rows_of(self["prob"], self["basis"])
+        return rows
+
+
+def _state(prob, c, points, uv, first=None):
+    """Surface of c, its foot points from uv, and what the next solve reuses."""
+    surf = prob.surface(c)
+    uv, d, foot, normals, basis = _orthogonal(surf, points, uv, prob=prob, first=first)
+    return _State(c=c, knots=prob.knots, surf=surf, uv=uv, d=d, foot=foot, normals=normals,
+                  basis=basis, prob=prob)
+
+
+def _least_squares_stage(prob, points, uv, rounds=2, rows=None):
     """Linear least squares with parameter correction (Hoschek): solve, re-project, solve."""
-    c, knots = prob.least_squares(uv)
-    surf = prob.surface(c, knots)
+    c, _ = prob.least_squares(rows if rows is not None else prob.rows(uv))
+    st = _state(prob, c, points, uv)
     for _ in range(rounds):
-        uv, d, _ = _orthogonal(surf, points, uv)
-        c, knots = prob.least_squares(uv)
-        surf = prob.surface(c, knots)
-    uv, d, foot = _orthogonal(surf, points, uv)
-    return {"c": c, "knots": knots, "surf": surf, "uv": uv, "d": d, "foot": foot}
+        c, _ = prob.least_squares(st["rows"])
+        st = _state(prob, c, points, st["uv"], st["basis"])
+    return st
 
 
 def _lm_stage(prob, points, state, tolerance, iterations):
     """Levenberg-Marquardt on orthogonal distances (eq. 38), from a least-squares state.
 
     Each step re-finds the foot points (parameter correction); a step is kept only if the
-    sum of squared orthogonal distances drops, else the damping grows (Marquardt).
+    sum of squared orthogonal distances drops, else the damping grows (Marquardt). A
+    rejected step keeps the foot points, so its normal system is reused.
     """
-    c, knots, surf = state["c"], state["knots"], state["surf"]
-    uv, d, foot = state["uv"], state["d"], state["foot"]
-    cost = float(np.sum(d ** 2))
-    mu_rel = 1e-6
+    st = state
+    cost = float(np.sum(st["d"] ** 2))
+    mu_rel = LM_DAMPING
     its = 0
+    system = None
     for its in range(1, iterations + 1):
-        # Gauss-Newton direction of each distance: the unit residual. It is the normal at
-        # an interior foot point and stays right where the foot point is clamped to the
-        # domain's edge.
-        res = foot - points
-        dn = np.linalg.norm(res, axis=1, keepdims=True)
-        normals = surf.normals(uv[:, 0], uv[:, 1])
-        dirs = np.where(dn > 1e-9 * tolerance, res / np.maximum(dn, 1e-300), normals)
-        c_new = prob.lm_step(uv, dirs, c, mu_rel)
-        s_new = prob.surface(c_new, knots)
-        uv_new, d_new, foot_new = _orthogonal(s_new, points, uv)
-        cost_new = float(np.sum(d_new ** 2))
+        if system is None:
+            # Gauss-Newton direction of each distance: the unit residual. It is the normal
+            # at an interior foot point and stays right where the foot point is clamped to
+            # the domain's edge.
+            res = st["foot"] - points
+            dn = np.linalg.norm(res, axis=1, keepdims=True)
+            dirs = np.where(dn > 1e-9 * tolerance, res / np.maximum(dn, 1e-300), st["normals"])
+            system = prob.lm_system(st["rows"], dirs, st["c"], st["foot"])
+        c_new = prob.lm_solve(system, st["c"], mu_rel)
+        new = _state(prob, c_new, points, st["uv"], st["basis"])
+        cost_new = float(np.sum(new["d"] ** 2))
         if cost_new < cost:
             gain = (cost - cost_new) / max(cost, 1e-300)
-            c, surf, uv, d, foot, cost = c_new, s_new, uv_new, d_new, foot_new, cost_new
+            st, cost, system = new, cost_new, None
             mu_rel = max(mu_rel / 3.0, 1e-9)
             if gain < 2e-2:
                 break
@@ -432,7 +760,7 @@ def _lm_stage(prob, points, state, tolerance, iterations):
             mu_rel *= 10.0
             if mu_rel > 1e2:
                 break
-    return {"c": c, "knots": knots, "surf": surf, "uv": uv, "d": d, "foot": foot}, its
+    return st, its
 
 
 def fit_on_net(points, uv, net, degree, periodic_u, *, tolerance, lm_iterations=8,
@@ -511,13 +839,33 @@ def fit_surface(points, *, degree=3, size=None, tolerance=None, triangles=None,
     target = TOLERANCE_MARGIN * tolerance
     best = None
     total_its = 0
+    explore = None
+    if size is None and len(p) > EXPLORE_SAMPLE:
+        pick = np.sort(np.random.default_rng(0).choice(len(p), EXPLORE_SAMPLE, replace=False))
+        explore = (p[pick], uv0[pick])
     for _ in range(12):
+        grown = _cap((int(np.ceil(net[0] * 1.25)), int(np.ceil(net[1] * 1.25))), len(p), degree)
+        at_cap = grown[0] <= net[0] and grown[1] <= net[1]
+        if explore is not None and not at_cap and net[0] * net[1] <= EXPLORE_SAMPLE // 8:
+            # A net whose least squares misses twice the target on a subsample is not the
+            # answer (the full data would not even try LM on it): grow from the sample's
+            # error, as below. Only the first net: after it the growth rule is close.
+            ps, uvs = explore
+            st = _least_squares_stage(_Problem(ps, net, degree, periodic_u, smoothing), ps, uvs)
+            if st["d"].max() > 2.0 * target:
+                history.append({"net": tuple(net), "lsq_max": float(st["d"].max()),
+                                "lsq_rms": float(np.sqrt(np.mean(st["d"] ** 2))),
+                                "sample": len(ps)})
+                ratio = (st["d"].max() / target) ** (1.0 / (max(degree) + 1))
+                ratio = float(np.clip(1.05 * ratio, 1.2, 2.5))
+                net = _cap((int(np.ceil(net[0] * ratio)), int(np.ceil(net[1] * ratio))), len(p), degree)
+                explore = None
+                continue
+        explore = None
         prob = _Problem(p, net, degree, periodic_u, smoothing)
         st = _least_squares_stage(prob, p, uv0)
         entry = {"net": tuple(net), "lsq_max": float(st["d"].max()),
                  "lsq_rms": float(np.sqrt(np.mean(st["d"] ** 2)))}
-        grown = _cap((int(np.ceil(net[0] * 1.25)), int(np.ceil(net[1] * 1.25))), len(p), degree)
-        at_cap = grown[0] <= net[0] and grown[1] <= net[1]
         final = size is not None or at_cap or st["d"].max() <= target
         # LM where it can decide the outcome: on the final net, or when LSQ is close.
         if lm_iterations > 0 and (final or st["d"].max() <= 2.0 * target):

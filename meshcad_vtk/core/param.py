@@ -94,9 +94,16 @@ def _triangle_jacobians(points, triangles, uv):
     inv[:, 0, 1], inv[:, 1, 0] = -qm[:, 0, 1], -qm[:, 1, 0]
     inv /= np.where(ok, det, 1.0)[:, None, None]
     jac = dm @ inv
-    s = np.linalg.svd(jac, compute_uv=False)
-    s[~ok] = 0.0
-    return s[:, 0], s[:, 1], a3, auv
+    # Singular values of each 2 x 2 Jacobian in closed form (a batched SVD costs more than
+    # the rest of the map): with J = [[a, b], [c, d]], s1,2 = (|(a+d, b-c)| +- |(a-d, b+c)|) / 2.
+    a, b, c, d = jac[:, 0, 0], jac[:, 0, 1], jac[:, 1, 0], jac[:, 1, 1]
+    p_ = np.hypot(a + d, b - c)
+    q_ = np.hypot(a - d, b + c)
+    s1 = 0.5 * (p_ + q_)
+    s2 = 0.5 * np.abs(p_ - q_)
+    s1[~ok] = 0.0
+    s2[~ok] = 0.0
+    return s1, s2, a3, auv
 
 
 def distortion(points, triangles, uv):
