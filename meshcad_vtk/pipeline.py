@@ -16,7 +16,8 @@ import numpy as np
 from ._version import __version__
 from .core.faces import DEFAULT_FEATURE_ANGLE, faces_from_mesh
 from .core.fit import fit_surface
-from .core.metrics import deviation, lattice, unwrap_periodic
+from .core.geometry import unwrap_periodic
+from .core.metrics import deviation, lattice
 from .core.normals import quadric_normals
 from .core.walton import INSERT_METHODS, insert_points
 from .errors import InputError, MeshcadError

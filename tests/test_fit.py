@@ -193,6 +193,12 @@ def test_levenberg_marquardt_lowers_the_orthogonal_error():
 
 @pytest.mark.parametrize("kwargs,match", [
     ({"degree": 0}, "degree"),
+    ({"degree": 3.5}, "degree"),
+    ({"degree": "3"}, "degree"),
+    ({"size": (8, 8, 8)}, "size"),
+    ({"size": "8"}, "size"),
+    ({"tolerance": "a"}, "tolerance"),
+    ({"tolerance": [1e-3]}, "tolerance"),
     ({"size": 2}, "too small"),
     ({"tolerance": -1.0}, "tolerance"),
     ({"tolerance": float("nan")}, "tolerance"),
@@ -213,3 +219,25 @@ def test_bad_points_raise_input_errors():
         fit_surface(bad)
     with pytest.raises(InputError, match="coincide"):
         fit_surface(np.ones((10, 3)))
+    with pytest.raises(InputError, match="array of numbers"):
+        fit_surface("abc")
+    with pytest.raises(InputError):
+        fit_surface([[0, 0, 0], [1, 0], [0, 1, 0]])
+
+
+def test_degenerate_point_sets_fall_back_without_crashing():
+    # Collinear points span no surface: a plane patch with its reason, not a Qhull crash.
+    line = np.column_stack([np.linspace(0, 1, 40), np.zeros(40), np.zeros(40)])
+    s = fit_surface(line)
+    assert s.fit_report.status == "plane_fallback"
+    assert "no parametrization" in s.fit_report.reason
+
+
+def test_project_validates_and_accepts_empty_input():
+    rng = np.random.default_rng(0)
+    pts = wave(*rng.random((2, 300)))
+    s = fit_surface(pts, size=6)
+    u, v, c = s.project(np.zeros((0, 3)))
+    assert u.shape == (0,) and c.shape == (0, 3)
+    with pytest.raises(InputError, match="NaN"):
+        s.project(np.array([[0.0, np.nan, 0.0]]))

@@ -5,13 +5,15 @@ fitted with no insertion, Loop and Walton insertion, each scored two-sided again
 exact surface, relative to the bounding-box diagonal.
 
 What we measured (bench/protocol.py, seeds 0-3; the note of issue 2 has the table):
-- Walton with cubic-jet normals at default settings: MRMS 0.9-1.1e-5, max 5.5-6.8e-5.
-- No insertion at default settings: MRMS 0.84-1.2e-5. Our fitter (parameter correction,
-  LM, fading smoothing) already gets far more out of the bare nodes than the paper's
-  plane projection with plain least squares (their 8.5e-5), so Walton does not beat it at
-  default settings: 0.76x to 1.3x across seeds. The issue's 0.8x is not met.
+- Walton with cubic-jet normals at default settings: MRMS 0.9-1.1e-5, max about 6e-5.
+- No insertion at default settings: MRMS 6.3-6.6e-6. Our fitter (parameter correction,
+  fading smoothing, LM only where the data determines it) already gets far more out of the
+  bare nodes than the paper's plane projection with plain least squares (their 8.5e-5),
+  and the Walton points' own error (about 1e-5 of the diagonal with jet normals) is above
+  that. So Walton does not beat no insertion at default settings here: 1.4x to 1.75x
+  worse across seeds. The issue's 0.8x is not met.
 - Walton's gain is robustness: past the nodes' own limit (16 x 16 here) a fit to the bare
-  nodes oscillates (MRMS 1e-4), while the Walton points keep it at 1e-5.
+  nodes oscillates (MRMS 1e-4), while the Walton points keep it near 1e-5.
 - With the paper's angle-weighted normals (eq. 5-6) the inserted points carry their normals'
   first-order error: MRMS 1.4e-4, ten times worse than with jet normals.
 - Loop moves the nodes and shrinks the surface: MRMS 8.5e-4.
@@ -69,7 +71,9 @@ def test_jet_normals_beat_angle_weighted_normals(case):
     assert jet["mrms"] < 0.3 * angle["mrms"]
 
 
-def test_walton_is_on_par_with_no_insertion_at_default_settings(case):
-    # Not the issue's 0.8x (see the module docstring): on par, within a factor 1.5.
+def test_walton_and_no_insertion_at_default_settings(case):
+    # Not the issue's 0.8x (see the module docstring). What holds: both far inside the
+    # target, Walton within a factor 2 of the bare nodes.
     walton, none = (scored(case, m) for m in ("walton-jet", "none"))
-    assert walton["mrms"] <= 1.5 * none["mrms"]
+    assert none["mrms"] < 1e-5
+    assert walton["mrms"] <= 2.0 * none["mrms"]

@@ -36,6 +36,15 @@ def check_knots(t, k, n, name="t"):
     return t
 
 
+def degree_pair(degree):
+    """``(ku, kv)`` from an int or a pair of ints; InputError otherwise."""
+    pair = (degree, degree) if np.ndim(degree) == 0 else tuple(np.ravel(degree))
+    if len(pair) != 2 or not all(isinstance(d, (int, np.integer)) and not isinstance(d, bool)
+                                 for d in pair):
+        raise InputError(f"degree must be an int or a pair of ints, got {degree!r}.")
+    return int(pair[0]), int(pair[1])
+
+
 def find_span(t, k, n, x):
     """Index ``i`` with ``t[i] <= x < t[i+1]``, clipped to ``[k, n-1]``.
 
@@ -155,9 +164,10 @@ class BSplineSurface:
             raise InputError(f"control_points must have shape (nu, nv, 3), got {c.shape}.")
         if not np.all(np.isfinite(c)):
             raise InputError("control_points contain NaN or inf.")
-        ku, kv = (degree, degree) if np.isscalar(degree) else degree
-        ku, kv = int(ku), int(kv)
+        ku, kv = degree_pair(degree)
         nu, nv = c.shape[:2]
+        if not isinstance(knots, (tuple, list)) or len(knots) != 2:
+            raise InputError("knots must be a pair (tu, tv) of full knot vectors.")
         tu = check_knots(knots[0], ku, nu, "tu")
         tv = check_knots(knots[1], kv, nv, "tv")
         pu, pv = bool(periodic[0]), bool(periodic[1])
@@ -325,9 +335,16 @@ class BSplineSurface:
         closest : (q, 3) float
             ``S(u, v)``.
         """
-        p = np.asarray(points, dtype=float)
+        try:
+            p = np.asarray(points, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"points must be a (q, 3) array of numbers ({exc}).") from None
         if p.ndim != 2 or p.shape[1] != 3:
             raise InputError(f"points must have shape (q, 3), got {p.shape}.")
+        if not np.all(np.isfinite(p)):
+            raise InputError(f"points contain {int((~np.isfinite(p)).any(1).sum())} rows with NaN or inf.")
+        if len(p) == 0:
+            return np.zeros(0), np.zeros(0), np.zeros((0, 3))
         if u0 is None or v0 is None:
             # Several starts: a curved surface can pass close to a point far away in
             # parameter space, and the nearest sample alone may lie on the wrong sheet.

@@ -15,8 +15,8 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ..errors import FitError, InputError, ParametrizationError
-from .bspline import BSplineSurface, basis_functions, clamped_knots, periodic_knots
-from .geometry import TriangleMesh
+from .bspline import BSplineSurface, basis_functions, clamped_knots, degree_pair, periodic_knots
+from .geometry import TriangleMesh, unwrap_periodic
 from .param import Parametrization, parametrize, pca_frame
 
 #: Default tolerance, relative to the bounding-box diagonal of the points.
@@ -24,6 +24,8 @@ DEFAULT_RELATIVE_TOLERANCE = 1e-4
 #: Data points must meet this fraction of the tolerance, so that the surface between them
 #: (which no data point sees) meets the full tolerance too.
 TOLERANCE_MARGIN = 0.5
+#: Net sizes tried at most while growing to the tolerance.
+MAX_GROWTH_ROUNDS = 12
 #: Most control points per direction.
 MAX_CONTROL_POINTS = 64
 #: Thin-plate weight relative to the data term (scale-free: both are quadratic in length).
@@ -36,6 +38,10 @@ EXPLORE_SAMPLE = 2500
 #: than about 1e-3 were rejected on every face tried (each rejection costs a foot-point
 #: pass), so LM starts there.
 LM_DAMPING = 1e-3
+#: Levenberg-Marquardt runs only with at least this many points per control point: below
+#: it the orthogonal-distance problem is under-determined and LM fits the gaps between
+#: the points (measured on the protocol mesh: 210 nodes on a 10 x 10 net).
+LM_POINTS_PER_CONTROL = 3
 
 
 @dataclass
@@ -96,33 +102,6 @@ def _basis_1d(n_unique, k, periodic, x):
         span, ders = basis_functions(t, k, n_unique, np.clip(x, 0.0, 1.0), 0)
         cols = span[:, None] - k + np.arange(k + 1)
     return t, cols, ders[0]
-
-
-def design_matrix(uv, net, degree, periodic_u=False):
-    """Collocation matrix of a tensor-product basis over [0, 1]^2 on distinct control points.
-
-    Parameters
-    ----------
-    uv : (q, 2) float
-    net : (nu, nv)
-        Distinct control points per direction (a periodic u folds its repeated rows).
-    degree : (ku, kv)
-
-    Returns
-    -------
-    scipy.sparse.csr_matrix of shape (q, nu * nv), and the knots (tu, tv).
-    """
-    nu, nv = net
-    ku, kv = degree
-    tu, cu, bu = _basis_1d(nu, ku, periodic_u, uv[:, 0])
-    tv, cv, bv = _basis_1d(nv, kv, False, uv[:, 1])
-    q = len(uv)
-    cols = (cu[:, :, None] * nv + cv[:, None, :]).reshape(q, -1)
-    vals = (bu[:, :, None] * bv[:, None, :]).reshape(q, -1)
-    rows = np.repeat(np.arange(q), cols.shape[1])
-    a = sp.csr_matrix((vals.ravel(), (rows, cols.ravel())), shape=(q, nu * nv))
-    a.sum_duplicates()
-    return a, (tu, tv)
 
 
 def _difference(n, order, periodic):
@@ -320,14 +299,6 @@ class _Smoothing:
         return sp.csr_matrix((data, (self.pr, self.pc)), shape=(self.n, self.n))
 
 
-def _smoothing_weights(a, lmat):
-    """Per-row weights of L that fade where data covers the control points (sparse A)."""
-    s = _Smoothing.__new__(_Smoothing)
-    s.lab = abs(lmat).tocsr()
-    s.lab.sort_indices()
-    return s.weights(np.asarray(a.sum(0)).ravel())
-
-
 class _Pattern:
     """Fixed sparsity of the normal matrices of one net, and where each piece lands.
 
@@ -481,17 +452,6 @@ class _Problem:
             net = np.concatenate([net, net[: self.degree[0]]], axis=0)
         return BSplineSurface(net, self.knots, self.degree, periodic=(self.periodic_u, False))
 
-    def greville(self, knots=None):
-        """Greville abscissae (u*, v*) of every distinct control point, (nu * nv, 2)."""
-        (tu, tv), (ku, kv) = self.knots, self.degree
-        nu, nv = self.net
-        gu = np.array([tu[j + 1:j + ku + 1].mean() for j in range(nu)])
-        gv = np.array([tv[j + 1:j + kv + 1].mean() for j in range(nv)])
-        if self.periodic_u:
-            gu = np.mod(gu, 1.0)
-        uu, vv = np.meshgrid(gu, gv, indexing="ij")
-        return np.column_stack([uu.ravel(), vv.ravel()])
-
     def lm_system(self, rows, dirs, c, foot):
         """The Levenberg-Marquardt normal system at a foot-point state (eq. 38), undamped.
 
@@ -536,30 +496,25 @@ class _Problem:
         delta = _spd_solve(m, -grad[:, None], "LM")[:, 0]
         return c + delta.reshape(self.n, 3)
 
-    def lm_step(self, uv, dirs, c, mu_rel):
-        """One Levenberg-Marquardt step on orthogonal distances (eq. 38) at parameters uv."""
-        rows = self.rows(uv)
-        foot = self.surface(c).evaluate(uv[:, 0], uv[:, 1])
-        return self.lm_solve(self.lm_system(rows, dirs, c, foot), c, mu_rel)
-
-
 def _validate(points, degree, size, tolerance, triangles):
-    p = np.asarray(points, dtype=float)
+    try:
+        p = np.asarray(points, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"points must be an (n, 3) array of numbers ({exc}).") from None
     if p.ndim != 2 or p.shape[1] != 3:
         raise InputError(f"points must have shape (n, 3), got {p.shape}.")
     if len(p) < 3:
         raise InputError(f"At least 3 points are needed to fit a surface, got {len(p)}.")
     if not np.all(np.isfinite(p)):
         raise InputError(f"points contain {int((~np.isfinite(p)).any(1).sum())} rows with NaN or inf.")
-    if isinstance(degree, (tuple, list)):
-        ku, kv = (int(d) for d in degree)
-    else:
-        ku = kv = int(degree)
+    ku, kv = degree_pair(degree)
     if not (1 <= ku <= 5 and 1 <= kv <= 5):
         raise InputError(f"degree must be between 1 and 5, got {degree}.")
     if size is not None:
-        nu, nv = (size, size) if np.isscalar(size) else size
-        nu, nv = int(nu), int(nv)
+        try:
+            nu, nv = degree_pair(size)
+        except InputError:
+            raise InputError(f"size must be an int or a pair of ints, got {size!r}.") from None
         if nu < ku + 1 or nv < kv + 1:
             raise InputError(
                 f"size {size} is too small for degree {(ku, kv)}: need at least "
@@ -567,6 +522,8 @@ def _validate(points, degree, size, tolerance, triangles):
         if nu > 4 * MAX_CONTROL_POINTS or nv > 4 * MAX_CONTROL_POINTS:
             raise InputError(f"size {size} is larger than {4 * MAX_CONTROL_POINTS} per direction.")
         size = (nu, nv)
+    if tolerance is not None and (isinstance(tolerance, (bool, str)) or np.ndim(tolerance) != 0):
+        raise InputError(f"tolerance must be a positive length, got {tolerance!r}.")
     if tolerance is not None:
         tolerance = float(tolerance)
         if not np.isfinite(tolerance) or tolerance <= 0:
@@ -601,11 +558,8 @@ def _base(points, triangles):
     mesh = TriangleMesh(points[idx], tri_sub)
     _, _, t, bary = mesh.closest(points[extra])
     corner_uv = sub.uv[tri_sub[t]]  # (e, 3, 2)
-    if sub.periodic_u:
-        # Unwrap u across the seam before interpolating.
-        ref = corner_uv[:, :1, 0]
-        corner_uv = corner_uv.copy()
-        corner_uv[:, :, 0] = ref + (np.mod(corner_uv[:, :, 0] - ref + 0.5, 1.0) - 0.5)
+    # Unwrap u across a periodic seam before interpolating.
+    corner_uv = unwrap_periodic(corner_uv, sub.periodic_u)
     ext = np.einsum("qk,qkj->qj", bary, corner_uv)
     if sub.periodic_u:
         ext[:, 0] = np.mod(ext[:, 0], 1.0)
@@ -763,26 +717,6 @@ def _lm_stage(prob, points, state, tolerance, iterations):
     return st, its
 
 
-def fit_on_net(points, uv, net, degree, periodic_u, *, tolerance, lm_iterations=8,
-               smoothing=SMOOTHING):
-    """Fit at a fixed net: least squares with parameter correction, then LM.
-
-    Returns (surface, uv, distances, history entry, LM iterations).
-    """
-    prob = _Problem(points, net, degree, periodic_u, smoothing)
-    st = _least_squares_stage(prob, points, uv)
-    entry = {"net": tuple(net), "lsq_max": float(st["d"].max()),
-             "lsq_rms": float(np.sqrt(np.mean(st["d"] ** 2)))}
-    its = 0
-    if lm_iterations > 0:
-        lm, its = _lm_stage(prob, points, st, tolerance, lm_iterations)
-        # LM lowers the sum of squares; keep it unless it breaks a tolerance LSQ met.
-        if lm["d"].max() <= max(TOLERANCE_MARGIN * tolerance, st["d"].max()):
-            st = lm
-        entry.update(lm_max=float(lm["d"].max()), lm_rms=float(np.sqrt(np.mean(lm["d"] ** 2))))
-    return st["surf"], st["uv"], st["d"], entry, its
-
-
 def fit_surface(points, *, degree=3, size=None, tolerance=None, triangles=None,
                 parametrization=None, lm_iterations=8, smoothing=SMOOTHING):
     """Fit a B-spline surface to points.
@@ -843,7 +777,8 @@ def fit_surface(points, *, degree=3, size=None, tolerance=None, triangles=None,
     if size is None and len(p) > EXPLORE_SAMPLE:
         pick = np.sort(np.random.default_rng(0).choice(len(p), EXPLORE_SAMPLE, replace=False))
         explore = (p[pick], uv0[pick])
-    for _ in range(12):
+    rounds = 0
+    for rounds in range(1, MAX_GROWTH_ROUNDS + 1):
         grown = _cap((int(np.ceil(net[0] * 1.25)), int(np.ceil(net[1] * 1.25))), len(p), degree)
         at_cap = grown[0] <= net[0] and grown[1] <= net[1]
         if explore is not None and not at_cap and net[0] * net[1] <= EXPLORE_SAMPLE // 8:
@@ -867,8 +802,11 @@ def fit_surface(points, *, degree=3, size=None, tolerance=None, triangles=None,
         entry = {"net": tuple(net), "lsq_max": float(st["d"].max()),
                  "lsq_rms": float(np.sqrt(np.mean(st["d"] ** 2)))}
         final = size is not None or at_cap or st["d"].max() <= target
-        # LM where it can decide the outcome: on the final net, or when LSQ is close.
-        if lm_iterations > 0 and (final or st["d"].max() <= 2.0 * target):
+        # LM where it can decide the outcome: on the final net, or when LSQ is close; and
+        # only where the data determines it: orthogonal distances give one equation per
+        # point, against three unknowns per control point.
+        lm_ok = len(p) >= LM_POINTS_PER_CONTROL * net[0] * net[1]
+        if lm_iterations > 0 and lm_ok and (final or st["d"].max() <= 2.0 * target):
             lm, its = _lm_stage(prob, p, st, tolerance, lm_iterations)
             total_its += its
             entry.update(lm_max=float(lm["d"].max()),
@@ -894,7 +832,11 @@ def fit_surface(points, *, degree=3, size=None, tolerance=None, triangles=None,
         reason = (f"max deviation {d.max():.4g} exceeds tolerance {tolerance:.4g} "
                   f"by {d.max() / tolerance:.3g}x at net {net[0]}x{net[1]}")
         if size is None:
-            reason += " (growth stopped at the cap: data points or 64 per direction)"
+            if at_cap:
+                reason += (f" (growth stopped at the cap: {len(p)} points allow at most "
+                           f"{max(len(p) // 2, (ku + 1) * (kv + 1))} control points, and 64 per direction)")
+            else:
+                reason += f" (growth stopped after {rounds} rounds)"
     surf.fit_report = FitReport(
         uv=uv, distances=d, max_dist=float(d.max()), mean_dist=float(d.mean()),
         rms=float(np.sqrt(np.mean(d ** 2))), tolerance=float(tolerance), tolerance_met=met,

@@ -126,3 +126,14 @@ class TriangleMesh:
             todo = todo[unsure]
             k = min(4 * k, m)
         return best_d, best_c, best_t, best_b
+
+
+def unwrap_periodic(tri_uv, periodic_u):
+    """Triangle corner parameters (m, 3, 2) with u unwrapped across a periodic seam, so
+    each triangle's corners lie within half a period of its first corner."""
+    if not periodic_u:
+        return tri_uv
+    tri_uv = tri_uv.copy()
+    ref = tri_uv[:, :1, 0]
+    tri_uv[:, :, 0] = ref + (np.mod(tri_uv[:, :, 0] - ref + 0.5, 1.0) - 0.5)
+    return tri_uv

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from .geometry import TriangleMesh
+from .geometry import TriangleMesh, unwrap_periodic
 
 
 @dataclass
@@ -91,17 +91,6 @@ def surface_distance(surface, points, *, uv=None):
     else:
         _, _, closest = surface.project(points, u0=uv[:, 0], v0=uv[:, 1], iterations=20)
     return np.linalg.norm(points - closest, axis=1)
-
-
-def unwrap_periodic(tri_uv, periodic_u):
-    """Triangle corner parameters (m, 3, 2) with u unwrapped across a periodic seam, so
-    each triangle's corners lie within half a period of its first corner."""
-    if not periodic_u:
-        return tri_uv
-    tri_uv = tri_uv.copy()
-    ref = tri_uv[:, :1, 0]
-    tri_uv[:, :, 0] = ref + (np.mod(tri_uv[:, :, 0] - ref + 0.5, 1.0) - 0.5)
-    return tri_uv
 
 
 def deviation(surface, points, triangles, *, uv=None, samples=3, diagonal=None):

@@ -170,7 +170,10 @@ def scatter_triangulation(points):
     best-fit plane, with needle triangles at the hull removed. (m, 3) int."""
     c, ax = pca_frame(points)
     q = (points - c) @ ax[:2].T
-    tri = Delaunay(q).simplices
+    try:
+        tri = Delaunay(q).simplices
+    except Exception as exc:  # scipy's QhullError: collinear or coincident points
+        raise ParametrizationError(f"points span no surface ({type(exc).__name__})") from exc
     # Drop hull slivers: triangles whose longest edge is far above the typical one.
     e = np.stack([np.linalg.norm(q[tri[:, i]] - q[tri[:, (i + 1) % 3]], axis=1) for i in range(3)], 1)
     longest = e.max(1)
