@@ -42,6 +42,9 @@ LM_DAMPING = 1e-3
 #: it the orthogonal-distance problem is under-determined and LM fits the gaps between
 #: the points (measured on the protocol mesh: 210 nodes on a 10 x 10 net).
 LM_POINTS_PER_CONTROL = 3
+#: Share of the full point distance beside the orthogonal one in the LM system: keeps
+#: the net from sliding along the surface where data is thin (corners, edges).
+LM_POINT_SHARE = 0.05
 
 
 @dataclass
@@ -244,9 +247,20 @@ class _Smoothing:
     so the entries' pairwise products are kept and only reweighted per parameter set.
     """
 
-    def __init__(self, net, periodic_u):
+    def __init__(self, net, periodic_u, degree=(3, 3)):
         self.lmat = smoothing_matrix(net, periodic_u)
         self.n = net[0] * net[1]
+        # Each control point's share of the domain: the integral of its basis function,
+        # (t[j+k+1] - t[j]) / (k + 1) per direction. Uniform data covers a control point
+        # in proportion to it; corner and edge functions have smaller shares.
+        shares = []
+        for n_dir, k, per in ((net[0], degree[0], periodic_u), (net[1], degree[1], False)):
+            if per:
+                shares.append(np.full(n_dir, 1.0 / n_dir))
+            else:
+                t = clamped_knots(n_dir, k)
+                shares.append((t[k + 1:k + 1 + n_dir] - t[:n_dir]) / (k + 1))
+        self.share = np.outer(shares[0], shares[1]).ravel()
         lab = abs(self.lmat).tocsr()
         lab.sort_indices()
         self.lab = lab
@@ -280,14 +294,16 @@ class _Smoothing:
         so faces with data everywhere are not biased (method.md: "let it fade where data
         covers the spans").
         """
-        ref = cover.sum() / max(len(cover), 1)
+        # Coverage relative to what uniform data would give this control point: about 1
+        # wherever data is, 0 where none is, at corners and edges too.
+        rel = cover / np.maximum(cover.sum() * self.share, 1e-300)
         lab = self.lab
         # A row involves several control points; it fades only if all of them are covered.
-        # row_cover is 1 / (least coverage in the row) up to the stencil weight.
-        scaled = lab.data / np.maximum(cover, 1e-12 * ref)[lab.indices]
+        # row_cover is 1 / (least relative coverage in the row) up to the stencil weight.
+        scaled = lab.data / np.maximum(rel, 1e-12)[lab.indices]
         row_cover = np.maximum.reduceat(scaled, lab.indptr[:-1]) if len(scaled) else np.zeros(0)
         least = 1.0 / np.maximum(row_cover, 1e-300)
-        x = least / (0.1 * ref)
+        x = least / 0.1
         return 1.0 / (1.0 + x * x) + 1e-3
 
     def matrix(self, w, dense=True):
@@ -363,7 +379,7 @@ class _Pattern:
 def _structure(net, degree, periodic_u):
     """Smoothing term and sparsity pattern of a net: they depend on its shape only, and
     faces of one model (and the growth loop) meet the same shapes again. Read-only."""
-    smooth = _Smoothing(net, periodic_u)
+    smooth = _Smoothing(net, periodic_u, degree)
     return smooth, _Pattern(net, degree, periodic_u, smooth)
 
 
@@ -465,7 +481,7 @@ class _Problem:
         Returns (H data, gradient, damping scale): the step solves (H + mu scale I) d = -g
         with unknowns point-major (3 i + coordinate).
         """
-        beta = 0.02
+        beta = LM_POINT_SHARE
         pat = self.pattern
         reg = self._reg(rows)
         data3 = np.empty(9 * len(pat.keys))
