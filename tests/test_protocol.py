@@ -10,7 +10,7 @@ What we measured (bench/protocol.py, seeds 0-3; the note of issue 2 has the tabl
   fading smoothing, LM only where the data determines it) already gets far more out of the
   bare nodes than the paper's plane projection with plain least squares (their 8.5e-5),
   and the Walton points' own error (about 1e-5 of the diagonal with jet normals) is above
-  that. So Walton does not beat no insertion at default settings here: 1.4x to 1.75x
+  that. So Walton does not beat no insertion at default settings here: 1.4x to 1.6x
   worse across seeds. The issue's 0.8x is not met.
 - Walton's gain is robustness: past the nodes' own limit (16 x 16 here) a fit to the bare
   nodes oscillates (MRMS 1e-4), while the Walton points keep it near 1e-5.
