@@ -15,7 +15,8 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.spatial import Delaunay
 
-from ..errors import InputError, ParametrizationError
+from ..errors import InputError, MeshTopologyError, ParametrizationError
+from .faces import _border_cycles as border_cycles
 
 #: Scattered point sets above this size choose their base on a subsample of it.
 JUDGE_SAMPLE = 3000
@@ -290,26 +291,12 @@ def cylinder_parametrization(points, triangles=None):
 
 def _border_loop(triangles, n):
     """The single border loop of a disk triangulation, as an ordered vertex array."""
-    e = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
-    key = np.sort(e, 1)
-    _, inv, cnt = np.unique(key[:, 0] * n + key[:, 1], return_inverse=True, return_counts=True)
-    border = e[cnt[inv.ravel()] == 1]
-    if len(border) == 0:
+    loops = _border_loops(triangles, n)
+    if not loops:
         raise ParametrizationError("face has no border: not a disk")
-    nxt = np.full(n, -1)
-    if np.bincount(border[:, 0], minlength=n).max() > 1:
-        raise ParametrizationError("border is not a simple loop")
-    nxt[border[:, 0]] = border[:, 1]
-    start = border[0, 0]
-    loop = [start]
-    cur = nxt[start]
-    while cur != start and cur >= 0 and len(loop) <= len(border):
-        loop.append(cur)
-        cur = nxt[cur]
-    if len(loop) != len(border):
-        raise ParametrizationError(
-            f"face border has {len(border)} edges but its first loop {len(loop)}: not a disk")
-    return np.asarray(loop)
+    if len(loops) != 1:
+        raise ParametrizationError(f"face border has {len(loops)} loops: not a disk")
+    return loops[0]
 
 
 #: A border vertex turning more than this is a corner of the face for the square map.
@@ -474,25 +461,11 @@ def _border_loops(triangles, n):
         return []
     if np.bincount(border[:, 0], minlength=n).max() > 1:
         raise ParametrizationError("border is not a set of simple loops (a pinched vertex)")
-    nxt = np.full(n, -1)
-    nxt[border[:, 0]] = border[:, 1]
-    seen = np.zeros(n, dtype=bool)
-    loops = []
-    # A loop over border vertices only (a face's border is small).
-    for start in border[:, 0]:
-        if seen[start]:
-            continue
-        loop = [start]
-        seen[start] = True
-        cur = nxt[start]
-        while cur != start:
-            if cur < 0 or seen[cur]:
-                raise ParametrizationError("border does not close into loops")
-            loop.append(cur)
-            seen[cur] = True
-            cur = nxt[cur]
-        loops.append(np.asarray(loop))
-    return loops
+    try:
+        cycles = border_cycles(border[:, 0], border[:, 1], -1)
+    except MeshTopologyError as exc:
+        raise ParametrizationError("border does not close into loops") from exc
+    return [border[c, 0] for c in cycles]
 
 
 def _cut_path(points, triangles, n, loop_a, loop_b):
