@@ -1,18 +1,20 @@
 #!/usr/bin/env bash
-# Install what the tests need and run them: in a venv (current numpy/scipy), then the
-# whole suite again under Debian's own /usr/bin/python3 (numpy 1.24, scipy 1.10: what
-# Debian's ParaView runs with). Fresh Debian/Ubuntu, as root or with sudo.
+# Install what the tests need and run them: in a venv (current numpy/scipy, OCP), then the
+# suite again under Debian's own /usr/bin/python3 (numpy 1.24, scipy 1.10: what Debian's
+# ParaView runs with), all but the OCP tests. Fresh Debian/Ubuntu, as root or with sudo.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SUDO=""; [ "$(id -u)" -eq 0 ] || SUDO="sudo"
 $SUDO apt-get update -qq
 $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
     python3 python3-venv python3-pip \
-    python3-numpy python3-scipy python3-meshio python3-h5py python3-pytest >/dev/null
+    python3-numpy python3-scipy python3-meshio python3-h5py python3-pytest \
+    libgl1 libx11-6 >/dev/null  # libGL/libX11: the OCP wheel links them
 python3 -m venv .venv
 .venv/bin/pip install -q --upgrade pip
 .venv/bin/pip install -q -e '.[test]'
 echo "== tests, venv: $(.venv/bin/python -c 'import numpy, scipy; print("numpy", numpy.__version__, "scipy", scipy.__version__)')"
 .venv/bin/python -m pytest -q -p no:cacheprovider tests
 echo "== tests, Debian /usr/bin/python3: $(/usr/bin/python3 -c 'import numpy, scipy; print("numpy", numpy.__version__, "scipy", scipy.__version__)')"
-/usr/bin/python3 -m pytest -q -p no:cacheprovider tests
+# OCP (cad/) is not in Debian's Python; its tests run in the venv above.
+/usr/bin/python3 -m pytest -q -p no:cacheprovider tests --ignore=tests/test_cad.py
