@@ -52,7 +52,7 @@ def build_parser():
     p.add_argument("--version", action="version", version=f"meshcad {__version__}")
     sub = p.add_subparsers(dest="command")
     r = sub.add_parser("reconstruct", help="fit B-spline faces to an FE result")
-    r.add_argument("input", help="FE result: .vtu .vtk .msh .inp .med .xdmf")
+    r.add_argument("input", help="FE result: .vtu .vtk .msh .inp .med .xdmf .frd")
     r.add_argument("-o", "--output", required=True,
                    help="sampled fitted faces for ParaView (.vtu or .vtk), with point arrays "
                         "'deviation' and 'face_id'")

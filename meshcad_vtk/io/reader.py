@@ -12,10 +12,11 @@ from ..errors import InputError, MeshReadError
 from . import _compact
 from ._fields import apply_displacement, check_scale, pick_displacement
 from ._meshio import FORMATS, read_meshio
+from .frd import read_frd
 from .xdmf import check_step, is_time_series, read_time_series, resolve_step
 
-#: File extensions ``read_fe`` accepts.
-SUPPORTED_EXTENSIONS = tuple(sorted(FORMATS))
+#: File extensions ``read_fe`` accepts: meshio's, and CalculiX results (our own reader).
+SUPPORTED_EXTENSIONS = tuple(sorted(set(FORMATS) | {".frd"}))
 
 
 def read_fe(path, *, displacement=None, scale=1.0, step=None) -> FEMesh:
@@ -24,8 +25,9 @@ def read_fe(path, *, displacement=None, scale=1.0, step=None) -> FEMesh:
     Parameters
     ----------
     path : str or os.PathLike
-        A .vtu, .vtk, .msh (gmsh 2.2 / 4.1), .inp (Abaqus), .med or .xdmf/.xmf file.
-        An XDMF time series is detected and read one step at a time.
+        A .vtu, .vtk, .msh (gmsh 2.2 / 4.1), .inp (Abaqus), .med, .xdmf/.xmf or
+        CalculiX .frd file. An XDMF time series is detected and read one step at a time;
+        in a .frd each DISP block is a step.
     displacement : str, optional
         Point field to add to the coordinates, (n, 3) or (n, 2) for a 2-D model.
         default: None, which detects a 2- or 3-component point field named U, u,
@@ -63,7 +65,10 @@ def read_fe(path, *, displacement=None, scale=1.0, step=None) -> FEMesh:
         raise InputError(f"displacement must be a point-field name or None, got {displacement!r}")
     path = _check_path(path)
 
-    if path.suffix.lower() in (".xdmf", ".xmf") and is_time_series(path):
+    if path.suffix.lower() == ".frd":
+        raw, n_steps = read_frd(path, step)
+        resolve_step(step, max(n_steps, 1), path)
+    elif path.suffix.lower() in (".xdmf", ".xmf") and is_time_series(path):
         raw = read_time_series(path, step)
     else:
         resolve_step(step, 1, path)
@@ -81,7 +86,7 @@ def _check_path(path) -> Path:
     if p.is_dir():
         raise MeshReadError(f"{p} is a directory, not a mesh file")
     ext = p.suffix.lower()
-    if ext not in FORMATS:
+    if ext not in SUPPORTED_EXTENSIONS:
         raise MeshReadError(
             f"{p}: unknown file extension {ext or '(none)'!r}; supported: "
             f"{', '.join(SUPPORTED_EXTENSIONS)}"
