@@ -19,6 +19,7 @@ import time
 import numpy as np
 from scipy.spatial import Delaunay
 
+from datasets import wave_surface
 from meshcad_vtk import fit_surface
 from meshcad_vtk.core.normals import quadric_normals
 from meshcad_vtk.core.walton import insert_points, vertex_normals
@@ -32,8 +33,8 @@ METHODS = {
 }
 
 
-def surface(s, t):
-    return np.column_stack([s, t, 0.3 * np.sin(2 * s) * np.cos(3 * t)])
+# The protocol's surface is the benchmark's wave (bench/datasets.py).
+surface = wave_surface
 
 
 def protocol_mesh(seed=0):

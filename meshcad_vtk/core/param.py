@@ -17,6 +17,7 @@ from scipy.spatial import Delaunay
 
 from ..errors import InputError, MeshTopologyError, ParametrizationError
 from .faces import _border_cycles as border_cycles
+from .walton import vertex_normals
 
 #: Scattered point sets above this size choose their base on a subsample of it.
 JUDGE_SAMPLE = 3000
@@ -218,13 +219,8 @@ def plane_parametrization(points, triangles=None):
 
 def _estimate_normals(points, triangles):
     if triangles is not None and len(triangles):
-        p0, p1, p2 = (points[triangles[:, i]] for i in range(3))
-        fn = np.cross(p1 - p0, p2 - p0)
-        n = np.zeros_like(points)
-        for i in range(3):
-            np.add.at(n, triangles[:, i], fn)
-        ln = np.linalg.norm(n, axis=1, keepdims=True)
-        return n / np.maximum(ln, 1e-300), ln[:, 0] > 0
+        n = vertex_normals(points, triangles)
+        return n, np.linalg.norm(n, axis=1) > 0
     from scipy.spatial import cKDTree
 
     k = min(12, len(points))
