@@ -3,7 +3,7 @@
 The public API::
 
     read_fe(path, *, displacement=None, scale=1.0, step=None) -> FEMesh
-    faces_from_mesh(mesh, *, face_array=None, feature_angle=30.0) -> list[Face]
+    faces_from_mesh(mesh, *, face_array=None, feature_angle=30.0, curvature_split=True) -> list[Face]
     fit_surface(points, *, degree=3, size=None, tolerance=None, triangles=None) -> BSplineSurface
 
 ``read_fe`` needs meshio and is imported on first use, so the numerical core

@@ -54,9 +54,17 @@ def build_parser():
     r = sub.add_parser("reconstruct", help="fit B-spline faces to an FE result")
     r.add_argument("input", help="FE result: .vtu .vtk .msh .inp .med .xdmf .frd")
     r.add_argument("-o", "--output", required=True,
-                   help="sampled fitted faces for ParaView (.vtu or .vtk), with point arrays "
-                        "'deviation' and 'face_id'")
+                   help="OUT.step/.stp: the B-rep solid; OUT.vtu/.vtk: only the sampled fitted "
+                        "faces (point arrays 'deviation' and 'face_id')")
+    r.add_argument("--vtk", help="also write the sampled fitted faces for ParaView: .vtm "
+                                 "(one block per face), .vtu or .vtk")
     r.add_argument("--report", help="JSON report (schema in the README)")
+    r.add_argument("--units", choices=["mm", "m", "in"], default="mm",
+                   help="unit of the coordinates, declared in the STEP file (default mm)")
+    r.add_argument("--schema", choices=["ap214", "ap242"], default="ap214",
+                   help="STEP application protocol (default ap214)")
+    r.add_argument("--jobs", type=_positive_int, default=1,
+                   help="processes fitting faces in parallel (default 1)")
     r.add_argument("--displacement", help="point field to apply (default: detected U/DISP/...)")
     r.add_argument("--scale", type=float, default=1.0, help="displacement scale (default 1)")
     r.add_argument("--step", type=int, help="time step, 0-based; default the last")
@@ -89,6 +97,10 @@ def _summary(rec, out):
                 f"  face {f['id']:>4}: net {f['control_net'][0]}x{f['control_net'][1]:<3} "
                 f"mean {f['mean_dist']:.3g}  mrms {f['mrms']:.3g}  max {f['max_dist']:.3g}  "
                 f"{f['status']}")
+    if m.get("valid") is not None:
+        lines.append(f"B-rep: valid={m['valid']} solids={m['solids']} shells={m['shells']} "
+                     f"faces={m['faces']} max edge tolerance={m['max_edge_tolerance']:.3g} "
+                     f"volume={m['volume'] if m['volume'] is None else round(m['volume'], 6)}")
     lines.append(f"wrote {out}")
     return "\n".join(lines)
 
@@ -101,31 +113,50 @@ def main(argv=None):
         return EXIT_INPUT
     from .pipeline import reconstruct
 
+    written = []
     try:
         ext = os.path.splitext(args.output)[1].lower()
-        if ext not in (".vtu", ".vtk"):
-            raise InputError(f"{args.output}: output must be .vtu or .vtk.")
-        for out in (args.output, args.report):
+        if ext not in (".step", ".stp", ".vtu", ".vtk"):
+            raise InputError(f"{args.output}: output must be .step, .stp, .vtu or .vtk.")
+        if args.vtk and os.path.splitext(args.vtk)[1].lower() not in (".vtm", ".vtu", ".vtk"):
+            raise InputError(f"{args.vtk}: --vtk must be .vtm, .vtu or .vtk.")
+        for out in (args.output, args.report, args.vtk):
             if out:
                 folder = os.path.dirname(os.path.abspath(out))
                 if os.path.isdir(out):
                     raise InputError(f"{out}: is a folder; give a file name.")
                 if not os.path.isdir(folder) or not os.access(folder, os.W_OK):
                     raise InputError(f"{out}: cannot write to folder {folder}.")
+        progress = _Progress()
         rec = reconstruct(args.input, displacement=args.displacement, scale=args.scale,
                           step=args.step, face_array=args.face_array,
                           feature_angle=args.feature_angle, insertion=args.insertion,
                           normals=args.normals, degree=args.degree, tolerance=args.tolerance,
-                          control_points=args.control_points, progress=_Progress())
-        rec.write_vtk(args.output, samples=args.samples)
+                          control_points=args.control_points, jobs=args.jobs,
+                          progress=lambda f, m="": progress(0.8 * f, m))
+        if ext in (".step", ".stp"):
+            progress(0.85, "B-rep")
+            rec.build_brep()
+            progress(0.95, "STEP")
+            rec.write_step(args.output, schema=args.schema, units=args.units)
+        else:
+            rec.write_vtk(args.output, samples=args.samples)
+        written.append(args.output)
+        if args.vtk:
+            if args.vtk.lower().endswith(".vtm"):
+                rec.write_vtm(args.vtk, samples=args.samples)
+            else:
+                rec.write_vtk(args.vtk, samples=args.samples)
+            written.append(args.vtk)
         if args.report:
-            try:
-                rec.write_report(args.report)
-            except MeshcadError:
-                # All or nothing: no output without its report.
-                os.unlink(args.output)
-                raise
+            rec.write_report(args.report)
+            written.append(args.report)
+        progress(1.0, "done")
     except MeshcadError as exc:
+        # All or nothing: no output left behind without the rest.
+        for out in written:
+            if os.path.isfile(out):
+                os.unlink(out)
         print(f"meshcad: error: {exc}", file=sys.stderr)
         return EXIT_INPUT
     print(_summary(rec, args.output))

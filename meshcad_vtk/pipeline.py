@@ -59,6 +59,8 @@ class FaceResult:
     reason: str = ""
     seconds: float = 0.0
     deviation: object = None
+    insert_seconds: float = 0.0
+    max_edge_tolerance: float | None = None
 
     @property
     def ok(self):
@@ -82,6 +84,7 @@ class FaceResult:
             "max_dist_rel": d.relative["max_dist"] if d else None,
             "tolerance": rep.tolerance if rep else None,
             "tolerance_met": bool(rep.tolerance_met) if rep else False,
+            "max_edge_tolerance": self.max_edge_tolerance,
             "seconds": round(self.seconds, 4),
             "status": self.status,
             "reason": self.reason,
@@ -105,6 +108,8 @@ class Reconstruction:
     faces: list
     options: dict
     timings: dict = field(default_factory=dict)
+    brep: object = None
+    step: dict = None
 
     @property
     def failed(self):
@@ -122,7 +127,8 @@ class Reconstruction:
             "scale": self.mesh.scale,
             "options": self.options,
             "model": {
-                "faces": len(self.faces),
+                **self._model(),
+                "fe_faces": len(self.faces),
                 "faces_ok": len(ok),
                 "faces_failed": len(self.faces) - len(ok),
                 "tolerance_missed": sum(1 for f in ok if not f.as_dict()["tolerance_met"]),
@@ -132,6 +138,104 @@ class Reconstruction:
             "timings": {k: round(v, 4) for k, v in self.timings.items()},
             "faces": [f.as_dict() for f in self.faces],
         }
+
+    def _model(self):
+        """B-rep figures: validity, counts, edge tolerance (from the STEP file as OCCT
+        reads it back, when one was written), volume."""
+        b = self.brep
+        if b is None:
+            return {"valid": None, "solids": None, "shells": None, "faces": len(self.faces),
+                    "max_edge_tolerance": None, "max_edge_tolerance_rel": None,
+                    "volume": None, "mesh_volume": _mesh_volume(self.mesh)}
+        tol = self.step["max_edge_tolerance"] if self.step else b.max_edge_tolerance
+        return {"valid": b.valid, "solids": b.solids, "shells": b.shells, "faces": b.faces,
+                "max_edge_tolerance": tol,
+                "max_edge_tolerance_rel": tol / self.mesh.diagonal if self.mesh.diagonal else None,
+                "volume": b.volume, "mesh_volume": _mesh_volume(self.mesh),
+                "problems": b.problems}
+
+    def build_brep(self, *, progress=None):
+        """Trim the fitted faces by shared edge curves and sew them into shells/solids.
+
+        A face the kernel cannot build is marked failed (with the reason) and the rest
+        carries on; its neighbours then end on free edges (an open shell).
+
+        Returns
+        -------
+        meshcad_vtk.cad.brep.BRep
+        """
+        from .cad.brep import build_brep
+        from .core.edges import plan_edges
+
+        t0 = time.perf_counter()
+        ok = [f for f in self.faces if f.ok]
+        if not ok:
+            raise MeshcadError("no face was fitted, so there is no B-rep to build.")
+        uv = {f.id: f.surface.fit_report.uv[: len(f.face.points)] for f in ok}
+        periodic = {f.id: bool(f.surface.periodic[0]) for f in ok}
+        plan = plan_edges([f.face for f in ok], uv, periodic)
+        brep = build_brep([(f.face, f.surface, uv[f.id]) for f in ok], plan,
+                          precision=PRECISION * self.mesh.diagonal)
+        for f in ok:
+            fb = brep.faces_built.get(f.id)
+            if fb is None:
+                continue
+            if fb.status != "ok":
+                f.status, f.reason = "failed", fb.reason
+                f.surface = None
+            else:
+                f.max_edge_tolerance = fb.max_edge_tolerance
+        self.brep = brep
+        self.timings["brep"] = time.perf_counter() - t0
+        return brep
+
+    def write_step(self, path, *, schema="ap214", units="mm"):
+        """Write the B-rep as STEP (building it first if needed), atomically, with each
+        face named after its FE face (set name, else ``face_<id>``); the file is read
+        back and its face count checked.
+
+        Returns
+        -------
+        dict
+            ``faces`` and ``max_edge_tolerance`` of the file as OCCT reads it back.
+        """
+        from .cad.step import write_step
+
+        if self.brep is None:
+            self.build_brep()
+        t0 = time.perf_counter()
+        names = []
+        for f in self.faces:
+            fb = self.brep.faces_built.get(f.id)
+            if fb is not None and fb.shape is not None:
+                names.append((fb.shape, f.name or f"face_{f.id}"))
+        self.step = write_step(self.brep.shape, path, names=names, schema=schema, units=units,
+                               source=self.mesh.source or "")
+        self.timings["step"] = time.perf_counter() - t0
+        return self.step
+
+    def write_vtm(self, path, *, samples=4):
+        """Write the sampled faces as a VTK multiblock (.vtm): one .vtu block per face,
+        named ``face_<id>``, with point arrays ``deviation`` and ``face_id``, in a folder
+        beside the .vtm named after it."""
+        from .io.write import write_multiblock
+
+        pts, tris, data = self.sampled(samples=samples)
+        blocks = []
+        for fr in self.faces:
+            if not fr.ok:
+                continue
+            keep_p = data["face_id"] == fr.id
+            idx = np.flatnonzero(keep_p)
+            if len(idx) == 0:
+                continue
+            remap = np.full(len(pts), -1, dtype=np.int64)
+            remap[idx] = np.arange(len(idx))
+            t = remap[tris]
+            t = t[(t >= 0).all(axis=1)]
+            blocks.append((f"face_{fr.id}", pts[idx], t,
+                           {"deviation": data["deviation"][idx], "face_id": data["face_id"][idx]}))
+        write_multiblock(path, blocks)
 
     def write_report(self, path):
         """Write :meth:`report` as JSON, atomically."""
@@ -187,6 +291,24 @@ class Reconstruction:
 
         pts, tris, data = self.sampled(samples=samples)
         write_surface(path, pts, tris, point_data=data)
+
+
+#: OCCT precision, relative to the model's bounding-box diagonal.
+PRECISION = 1e-7
+
+
+def _mesh_volume(mesh):
+    """Volume enclosed by the mesh's boundary (divergence theorem), or None for shells."""
+    from .core.boundary import boundary_surface
+
+    try:
+        b = boundary_surface(mesh)
+    except MeshcadError:
+        return None
+    p, t = b.points, b.triangles
+    if not len(t):
+        return None
+    return float(np.einsum("ij,ij->i", p[t[:, 0]], np.cross(p[t[:, 1]], p[t[:, 2]])).sum() / 6.0)
 
 
 def _lattice_triangles(n):
@@ -251,6 +373,7 @@ def fit_face(face, *, insertion="walton", level="centroid", normals="jet", degre
         pts, ins = insert_points(face.points, face.triangles, method=insertion, level=level,
                                  normals=nrm)
         fr.inserted = int(ins.sum())
+        fr.insert_seconds = time.perf_counter() - t0
         # Loop moves the nodes, so its points no longer sit on the triangles' corners.
         tri = None if insertion == "loop" else face.triangles
         surf = fit_surface(pts, degree=degree, size=control_points, tolerance=tolerance,
@@ -267,25 +390,53 @@ def fit_face(face, *, insertion="walton", level="centroid", normals="jet", degre
     return fr
 
 
+def _fit_all(faces, kw, jobs, progress):
+    """fit_face over all faces, in ``jobs`` processes. Results are in face order and do
+    not depend on ``jobs``: each face's fit is deterministic and independent."""
+    n = max(len(faces), 1)
+    if jobs <= 1 or len(faces) < 2:
+        out = []
+        for i, face in enumerate(faces):
+            if progress is not None:
+                progress(i / n, f"face {face.id}")
+            out.append(fit_face(face, **kw))
+        return out
+    import concurrent.futures as cf
+    import functools
+    import multiprocessing as mp
+
+    # spawn, not fork: a forked child of a process with OCCT (or VTK) loaded can hang.
+    ctx = mp.get_context("spawn")
+    out = [None] * len(faces)
+    # Largest faces first, so the last one to finish is small.
+    order = sorted(range(len(faces)), key=lambda i: -len(faces[i].triangles))
+    with cf.ProcessPoolExecutor(max_workers=min(jobs, len(faces)), mp_context=ctx) as pool:
+        futs = {pool.submit(functools.partial(fit_face, **kw), faces[i]): i for i in order}
+        for done, fut in enumerate(cf.as_completed(futs), 1):
+            i = futs[fut]
+            out[i] = fut.result()
+            out[i].face = faces[i]
+            if progress is not None:
+                progress(done / n, f"face {faces[i].id}")
+    return out
+
+
 def reconstruct_mesh(mesh, *, face_array=None, feature_angle=DEFAULT_FEATURE_ANGLE,
                      insertion="walton", level="centroid", normals="jet", degree=3,
-                     tolerance=None, control_points=None, progress=None, timings=None):
+                     tolerance=None, control_points=None, progress=None, timings=None, jobs=1):
     """Faces and fitted surfaces of an :class:`FEMesh` (see :func:`reconstruct`)."""
+    if not isinstance(jobs, (int, np.integer)) or jobs < 1:
+        raise InputError(f"jobs must be a positive integer, got {jobs!r}.")
     _check_options(insertion, normals, degree, tolerance, control_points)
     timings = {} if timings is None else timings
     t0 = time.perf_counter()
     faces = faces_from_mesh(mesh, face_array=face_array, feature_angle=feature_angle)
     timings["faces"] = time.perf_counter() - t0
-    results = []
-    for i, face in enumerate(faces):
-        if progress is not None:
-            progress(i / max(len(faces), 1), f"face {face.id}")
-        results.append(fit_face(face, insertion=insertion, level=level, normals=normals,
-                                degree=int(degree), tolerance=tolerance,
-                                control_points=control_points))
-    if progress is not None:
-        progress(1.0, "done")
-    timings["fit"] = sum(r.seconds for r in results)
+    kw = dict(insertion=insertion, level=level, normals=normals, degree=int(degree),
+              tolerance=tolerance, control_points=control_points)
+    results = _fit_all(faces, kw, jobs, progress)
+    timings["insertion"] = sum(r.insert_seconds for r in results)
+    timings["fit"] = sum(r.seconds - r.insert_seconds for r in results)
     options = {"face_array": face_array, "feature_angle": feature_angle, "insertion": insertion,
                "level": level, "normals": normals, "degree": int(degree),
                "tolerance": tolerance, "control_points": control_points}
@@ -294,7 +445,8 @@ def reconstruct_mesh(mesh, *, face_array=None, feature_angle=DEFAULT_FEATURE_ANG
 
 def reconstruct(path, *, displacement=None, scale=1.0, step=None, face_array=None,
                 feature_angle=DEFAULT_FEATURE_ANGLE, insertion="walton", level="centroid",
-                normals="jet", degree=3, tolerance=None, control_points=None, progress=None):
+                normals="jet", degree=3, tolerance=None, control_points=None, progress=None,
+                jobs=1):
     """Read an FE result and fit a B-spline surface to every CAD face of its boundary.
 
     Parameters
@@ -320,6 +472,8 @@ def reconstruct(path, *, displacement=None, scale=1.0, step=None, face_array=Non
     control_points : int, optional
         A fixed net instead of growth to the tolerance.
     progress : callable(fraction, message), optional
+    jobs : int
+        Processes fitting faces in parallel (spawned). The geometry does not depend on it.
 
     Returns
     -------
@@ -335,4 +489,4 @@ def reconstruct(path, *, displacement=None, scale=1.0, step=None, face_array=Non
     return reconstruct_mesh(mesh, face_array=face_array, feature_angle=feature_angle,
                             insertion=insertion, level=level, normals=normals, degree=degree,
                             tolerance=tolerance, control_points=control_points,
-                            progress=progress, timings=timings)
+                            progress=progress, timings=timings, jobs=jobs)

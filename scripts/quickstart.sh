@@ -8,11 +8,12 @@ $SUDO apt-get update -qq
 $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq python3 python3-venv python3-pip >/dev/null
 python3 -m venv .venv
 .venv/bin/pip install -q --upgrade pip
-.venv/bin/pip install -q -e .
+.venv/bin/pip install -q -e ".[cad]"
 mkdir -p out
 status=0
-.venv/bin/meshcad reconstruct sample_data/l_bracket_tet4.msh -o out/l_bracket_faces.vtu \
-    --report out/l_bracket_report.json || status=$?
+.venv/bin/meshcad reconstruct sample_data/l_bracket_tet4.msh -o out/l_bracket.step \
+    --vtk out/l_bracket_faces.vtm --report out/l_bracket_report.json || status=$?
 # Exit 3: some faces failed; the rest is written and the report says which and why.
 [ "$status" -eq 0 ] || [ "$status" -eq 3 ] || exit "$status"
-echo "Open out/l_bracket_faces.vtu in ParaView and colour by 'deviation'."
+echo "Wrote out/l_bracket.step (open it in any CAD system), out/l_bracket_faces.vtm"
+echo "(open it in ParaView and colour by 'deviation') and out/l_bracket_report.json."

@@ -128,8 +128,16 @@ def test_unwritable_outputs_exit_2(box_vtu, tmp_path, capsys):
     out = tmp_path / "out.vtu"
     code, _, err = run(["reconstruct", box_vtu, "-o", out, "--report", folder], capsys)
     assert code == 2 and "folder" in err and not out.exists()
-    code, _, err = run(["reconstruct", box_vtu, "-o", tmp_path / "out.step"], capsys)
-    assert code == 2 and ".vtu" in err
+    code, _, err = run(["reconstruct", box_vtu, "-o", tmp_path / "out.iges"], capsys)
+    assert code == 2 and ".step" in err and "out.iges" in err
+    code, _, err = run(["reconstruct", box_vtu, "-o", tmp_path / "o.step", "--vtk",
+                        tmp_path / "o.png"], capsys)
+    assert code == 2 and ".vtm" in err and not (tmp_path / "o.step").exists()
+    # A "folder" that is a file (CI runs as root, which may write to read-only folders).
+    blocker = tmp_path / "plain_file"
+    blocker.write_text("x")
+    code, _, err = run(["reconstruct", box_vtu, "-o", blocker / "o.step"], capsys)
+    assert code == 2 and "cannot write" in err and "plain_file" in err
 
 
 def test_argparse_rejects_bad_samples(box_vtu, tmp_path):

@@ -111,3 +111,81 @@ def write_step_faces(surfaces, path, *, schema="ap214", units="mm", source=""):
         if back != len(surfaces):
             raise KernelError(f"{path}: wrote {len(surfaces)} faces but OCCT reads back {back}.")
     return back
+
+
+def write_step(shape, path, *, names=None, schema="ap214", units="mm", source="",
+               product="meshcad part"):
+    """Write a B-rep to STEP, atomically, with face names; read it back and check it.
+
+    Parameters
+    ----------
+    shape : TopoDS_Shape
+    path : str
+    names : sequence of (TopoDS_Face, str), optional
+        Names for faces of ``shape`` (FE face id or set name), written as the STEP
+        faces' names so that CAD faces map back to FE sets.
+    schema : {"ap214", "ap242"}
+    units : {"mm", "m", "in"}
+        The unit the coordinates are in; declared in the file, coordinates unchanged.
+    source : str
+        Input file name, for the header.
+
+    Returns
+    -------
+    dict
+        ``faces`` and ``max_edge_tolerance`` of the file as OCCT reads it back.
+    """
+    from OCP.APIHeaderSection import APIHeaderSection_MakeHeader
+    from OCP.IFSelect import IFSelect_RetDone
+    from OCP.Interface import Interface_Static
+    from OCP.STEPCAFControl import STEPCAFControl_Writer
+    from OCP.STEPControl import STEPControl_AsIs
+    from OCP.TCollection import TCollection_ExtendedString, TCollection_HAsciiString
+    from OCP.TDataStd import TDataStd_Name
+    from OCP.TDocStd import TDocStd_Document
+    from OCP.XCAFDoc import XCAFDoc_DocumentTool
+
+    from ..io.write import atomic_path
+    from .brep import count, edge_tolerances
+
+    if schema not in SCHEMAS:
+        raise InputError(f"schema={schema!r} is unknown; choose one of {', '.join(SCHEMAS)}.")
+    if units not in UNITS:
+        raise InputError(f"units={units!r} is unknown; choose one of {', '.join(UNITS)}.")
+    n_faces = count(shape, "FACE")
+    doc = TDocStd_Document(TCollection_ExtendedString("MDTV-XCAF"))
+    tool = XCAFDoc_DocumentTool.ShapeTool_s(doc.Main())
+    label = tool.AddShape(shape, False)
+    TDataStd_Name.Set_s(label, TCollection_ExtendedString(product))
+    for face, name in names or ():
+        if face.IsSame(shape):  # a lone face: it is the product
+            TDataStd_Name.Set_s(label, TCollection_ExtendedString(str(name)))
+            continue
+        sub = tool.AddSubShape(label, face)
+        if sub is None or sub.IsNull():
+            raise KernelError(f"{path}: face {name!r} is not part of the shape to write.")
+        TDataStd_Name.Set_s(sub, TCollection_ExtendedString(str(name)))
+    Interface_Static.SetCVal_s("write.step.schema", SCHEMAS[schema])
+    Interface_Static.SetCVal_s("write.step.unit", UNITS[units])
+    writer = STEPCAFControl_Writer()
+    # Registered by the writer's controller: set after creating it.
+    if not Interface_Static.SetIVal_s("write.stepcaf.subshapes.name", 1):
+        raise KernelError("this OCCT cannot write face names (write.stepcaf.subshapes.name).")
+    writer.SetNameMode(True)
+    if not writer.Transfer(doc, STEPControl_AsIs):
+        raise KernelError(f"{path}: STEP transfer failed.")
+    header = APIHeaderSection_MakeHeader(writer.ChangeWriter().Model())
+    header.SetOriginatingSystem(TCollection_HAsciiString(f"meshcad {__version__}"))
+    header.SetName(TCollection_HAsciiString(os.path.basename(source) or os.path.basename(os.fspath(path))))
+    header.SetDescriptionValue(1, TCollection_HAsciiString(
+        f"B-rep fitted by meshcad {__version__} from {os.path.basename(source) or 'an FE mesh'}"))
+    with atomic_path(path) as tmp:
+        status = writer.Write(tmp)
+        if status != IFSelect_RetDone:
+            raise KernelError(f"{path}: writing STEP failed (status {status}).")
+        back = read_step(tmp)
+        got = count(back, "FACE")
+        if got != n_faces:
+            raise KernelError(f"{path}: wrote {n_faces} faces but OCCT reads back {got}.")
+        tol = edge_tolerances(back)
+    return {"faces": got, "max_edge_tolerance": tol}

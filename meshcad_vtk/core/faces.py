@@ -2,10 +2,12 @@
 
 Method.md pipeline steps 3 and 4. The boundary triangles are labelled with face ids, from a
 tag carried by surface cells when the file has one, otherwise by region growing over the
-dihedral angle. Each face then gets its border loops (outer first, holes after) and, per
-neighbouring face, the chains of mesh edges they share, split at corners. Both faces see a
-chain as the same array of :class:`~meshcad_vtk.core.boundary.Boundary` point indices, so
-the CAD edge built from it is shared (method.md, "a mesh edge on a face boundary is shared
+dihedral angle and then split where the curvature jumps (tangent junctions such as a fillet
+on a plane, :mod:`meshcad_vtk.core.segment`). Each face then gets its border loops (outer
+first, holes after) and, per neighbouring face, the chains of mesh edges they share, split
+at corners. Both faces see a chain as the same array of
+:class:`~meshcad_vtk.core.boundary.Boundary` point indices, so the CAD edge built from it
+is shared (method.md, "a mesh edge on a face boundary is shared
 by two faces").
 
 Everything runs on arrays; Python loops are over faces, loops and chains only.
@@ -22,6 +24,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from meshcad_vtk.core import segment as _segment
 from meshcad_vtk.core.boundary import Boundary, boundary_surface, unique_rows
 from meshcad_vtk.core.mesh import SURFACE_CELLS, VOLUME_CELLS, FEMesh
 from meshcad_vtk.errors import InputError, MeshcadWarning, MeshTopologyError
@@ -333,8 +336,15 @@ def _split_disconnected(labels: np.ndarray, edges: _Edges, names: dict) -> np.nd
     return new_label[comp]
 
 
+def _check_flag(value, name: str) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise InputError(f"{name}={value!r}: give True or False.")
+    return bool(value)
+
+
 def partition(boundary: Boundary, mesh: FEMesh, *, face_array: str | None = None,
-              feature_angle: float = DEFAULT_FEATURE_ANGLE) -> tuple[np.ndarray, dict]:
+              feature_angle: float = DEFAULT_FEATURE_ANGLE,
+              curvature_split: bool = True) -> tuple[np.ndarray, dict]:
     """Label each boundary triangle with a face id.
 
     Tags, in order of preference: the integer cell array ``face_array`` on surface cells;
@@ -345,8 +355,13 @@ def partition(boundary: Boundary, mesh: FEMesh, *, face_array: str | None = None
     Boundary triangles that no tagged cell covers (or whose tag is negative) are segmented
     by feature angle into new ids above the largest tag, with a warning. Without any tag
     the whole surface is segmented that way: triangles across a manifold edge join when
-    their normals differ by less than ``feature_angle``. A face id that covers
-    disconnected regions is split (largest region keeps the id; warning).
+    their normals differ by less than ``feature_angle``. With ``curvature_split`` each of
+    those regions is then split where the principal curvatures jump, which separates
+    faces that meet tangentially (a fillet and the planes it blends); faces whose
+    curvature is continuous across the junction as well stay merged (see
+    :func:`meshcad_vtk.core.segment.curvature_split`). Tagged faces are never split by
+    curvature. A face id that covers disconnected regions is split (largest region keeps
+    the id; warning).
 
     Parameters
     ----------
@@ -358,6 +373,8 @@ def partition(boundary: Boundary, mesh: FEMesh, *, face_array: str | None = None
         Name of an integer cell array on surface cells holding face ids. default: None.
     feature_angle : float, optional
         Dihedral angle in degrees, in (0, 180). default: 30.
+    curvature_split : bool, optional
+        Split feature-angle regions where the curvature jumps. default: True.
 
     Returns
     -------
@@ -369,10 +386,11 @@ def partition(boundary: Boundary, mesh: FEMesh, *, face_array: str | None = None
     Raises
     ------
     InputError
-        Bad ``feature_angle``; ``face_array`` missing, not integer, or only on volume
-        cells (a body tag, not a face tag).
+        Bad ``feature_angle`` or ``curvature_split``; ``face_array`` missing, not integer,
+        or only on volume cells (a body tag, not a face tag).
     """
     cos_feature = _check_feature_angle(feature_angle)
+    split = _check_flag(curvature_split, "curvature_split")
     m = len(boundary.triangles)
     edges = _Edges(boundary.triangles, len(boundary.points))
     labels = np.full(m, -1, dtype=np.int64)
@@ -384,13 +402,19 @@ def partition(boundary: Boundary, mesh: FEMesh, *, face_array: str | None = None
     untagged = labels < 0
     if np.any(untagged):
         comp = _grow(boundary, edges, untagged, cos_feature)
+        if split:
+            # Tagged triangles are regions of their own that the split leaves alone.
+            regions = np.where(untagged, comp, m + labels)
+            comp = _segment.curvature_split(boundary.points, boundary.triangles, regions,
+                                            active=untagged)
         _, fresh = np.unique(comp[untagged], return_inverse=True)
         base = int(labels.max()) + 1 if not np.all(untagged) else 0
         labels[untagged] = base + fresh.ravel()
         if tags is not None:
+            how = "feature angle and curvature" if split else "feature angle"
             warnings.warn(
                 f"{int(untagged.sum())} of {m} boundary triangles carry no '{source}' face "
-                f"tag; segmented by feature angle into {int(fresh.max()) + 1} new face(s) "
+                f"tag; segmented by {how} into {int(fresh.max()) + 1} new face(s) "
                 f"(ids from {base}).", MeshcadWarning, stacklevel=2)
     labels = _split_disconnected(labels, edges, names)
     names = {int(i): names.get(int(i)) for i in np.unique(labels)}
@@ -604,7 +628,8 @@ def build_faces(boundary: Boundary, labels: np.ndarray, names: dict | None = Non
 
 
 def faces_from_mesh(mesh: FEMesh, *, face_array: str | None = None,
-                    feature_angle: float = DEFAULT_FEATURE_ANGLE) -> list[Face]:
+                    feature_angle: float = DEFAULT_FEATURE_ANGLE,
+                    curvature_split: bool = True) -> list[Face]:
     """Boundary, partition and faces of a mesh in one call.
 
     Parameters
@@ -615,6 +640,9 @@ def faces_from_mesh(mesh: FEMesh, *, face_array: str | None = None,
         default: None.
     feature_angle : float, optional
         Dihedral angle in degrees for segmentation without tags. default: 30.
+    curvature_split : bool, optional
+        Also split where the curvature jumps (tangent junctions), without tags.
+        default: True.
 
     Returns
     -------
@@ -625,5 +653,6 @@ def faces_from_mesh(mesh: FEMesh, *, face_array: str | None = None,
     if not isinstance(mesh, FEMesh):
         raise InputError(f"faces_from_mesh needs an FEMesh (from read_fe), got {type(mesh).__name__}.")
     boundary = boundary_surface(mesh)
-    labels, names = partition(boundary, mesh, face_array=face_array, feature_angle=feature_angle)
+    labels, names = partition(boundary, mesh, face_array=face_array, feature_angle=feature_angle,
+                              curvature_split=curvature_split)
     return build_faces(boundary, labels, names)

@@ -738,8 +738,11 @@ def parametrize(points, triangles=None, *, kinds=("plane", "cylinder", "harmonic
             tri = judge[~straddle]
         else:
             tri = judge
-        cand.distortion, cand.flipped = distortion(points, tri, uvj)
         cand.aspect = _aspect(points, tri, uvj)
+        # Judge the shape, not the normalisation: each map was stretched to [0, 1]^2 per
+        # axis, so undo the aspect first (else an isometry of a long face scores badly).
+        uvs = uvj * np.array([max(cand.aspect, 1e-12), 1.0])
+        cand.distortion, cand.flipped = distortion(points, tri, uvs)
         tried[kind] = (cand.distortion, cand.flipped)
         if cand.flipped > FLIP_TOLERANCE * len(tri):
             continue

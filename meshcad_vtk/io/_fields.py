@@ -10,7 +10,8 @@ import numpy as np
 from ..errors import FieldError, InputError, MeshcadWarning
 
 #: Point-field names detected as a displacement when none is named (in this order).
-DISPLACEMENT_NAMES = ("U", "u", "displacement", "Displacement", "DISP", "disp")
+DISPLACEMENT_NAMES = ("U", "u", "displacement", "Displacement", "DISPLACEMENT", "DISP", "disp",
+                      "DISPL", "displ")
 
 
 def check_scale(scale) -> float:

@@ -12,11 +12,14 @@ from ..errors import InputError, MeshReadError
 from . import _compact
 from ._fields import apply_displacement, check_scale, pick_displacement
 from ._meshio import FORMATS, read_meshio
+from .exodus import EXTENSIONS as EXODUS_EXTENSIONS
+from .exodus import read_exodus
 from .frd import read_frd
 from .xdmf import check_step, is_time_series, read_time_series, resolve_step
 
-#: File extensions ``read_fe`` accepts: meshio's, and CalculiX results (our own reader).
-SUPPORTED_EXTENSIONS = tuple(sorted(set(FORMATS) | {".frd"}))
+#: File extensions ``read_fe`` accepts: meshio's, and CalculiX and Exodus II results (our
+#: own readers).
+SUPPORTED_EXTENSIONS = tuple(sorted(set(FORMATS) | {".frd"} | set(EXODUS_EXTENSIONS)))
 
 
 def read_fe(path, *, displacement=None, scale=1.0, step=None) -> FEMesh:
@@ -25,14 +28,16 @@ def read_fe(path, *, displacement=None, scale=1.0, step=None) -> FEMesh:
     Parameters
     ----------
     path : str or os.PathLike
-        A .vtu, .vtk, .msh (gmsh 2.2 / 4.1), .inp (Abaqus), .med, .xdmf/.xmf or
-        CalculiX .frd file. An XDMF time series is detected and read one step at a time;
-        in a .frd each DISP block is a step.
+        A .vtu, .vtk, .msh (gmsh 2.2 / 4.1), .inp (Abaqus), .med, .xdmf/.xmf, CalculiX
+        .frd or Exodus II (.e, .exo, .ex2, .exii, .g) file. An XDMF time series is
+        detected and read one step at a time; in a .frd each DISP block is a step; an
+        Exodus file's steps are its ``time_whole`` entries.
     displacement : str, optional
         Point field to add to the coordinates, (n, 3) or (n, 2) for a 2-D model.
         default: None, which detects a 2- or 3-component point field named U, u,
-        displacement, Displacement, DISP or disp; with none found the coordinates are
-        used as they are (many exports are already deformed) and a
+        displacement, Displacement, DISPLACEMENT, DISP, disp, DISPL or displ (Exodus
+        components such as DISPLX/DISPLY/DISPLZ are joined first); with none found the
+        coordinates are used as they are (many exports are already deformed) and a
         :class:`~meshcad_vtk.errors.MeshcadWarning` is issued.
     scale : float, optional
         Factor on the displacement, finite and > 0. default: 1.0.
@@ -68,6 +73,8 @@ def read_fe(path, *, displacement=None, scale=1.0, step=None) -> FEMesh:
     if path.suffix.lower() == ".frd":
         raw, n_steps = read_frd(path, step)
         resolve_step(step, max(n_steps, 1), path)
+    elif path.suffix.lower() in EXODUS_EXTENSIONS:
+        raw = read_exodus(path, step)
     elif path.suffix.lower() in (".xdmf", ".xmf") and is_time_series(path):
         raw = read_time_series(path, step)
     else:

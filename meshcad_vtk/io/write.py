@@ -77,3 +77,35 @@ def write_surface(path, points, triangles, *, point_data=None):
             meshio.write(tmp, mesh, file_format=SURFACE_FORMATS[ext])
         except OSError as exc:
             raise InputError(f"{path}: cannot write ({exc}).") from exc
+
+
+def write_multiblock(path, blocks):
+    """Write named surface blocks as a VTK multiblock: ``OUT.vtm`` plus ``OUT/<name>.vtu``.
+
+    Parameters
+    ----------
+    path : str
+        The .vtm file.
+    blocks : sequence of (name, (p, 3) points, (t, 3) triangles, point_data dict)
+
+    The block files are written first and the .vtm last, each atomically, so a reader
+    never sees an index naming files that are not there.
+    """
+    from xml.sax.saxutils import quoteattr
+
+    path = os.fspath(path)
+    if not path.lower().endswith(".vtm"):
+        raise InputError(f"{path}: a multiblock file must end in .vtm.")
+    folder = os.path.splitext(path)[0]
+    os.makedirs(folder, exist_ok=True)
+    rel = os.path.basename(folder)
+    entries = []
+    for i, (name, pts, tris, data) in enumerate(blocks):
+        write_surface(os.path.join(folder, f"{name}.vtu"), pts, tris, point_data=data)
+        entries.append(f'    <DataSet index="{i}" name={quoteattr(name)} '
+                       f'file={quoteattr(rel + "/" + name + ".vtu")}/>')
+    text = ('<?xml version="1.0"?>\n'
+            '<VTKFile type="vtkMultiBlockDataSet" version="1.0" byte_order="LittleEndian">\n'
+            '  <vtkMultiBlockDataSet>\n' + "\n".join(entries) + "\n"
+            '  </vtkMultiBlockDataSet>\n</VTKFile>\n')
+    atomic_write_text(path, text)

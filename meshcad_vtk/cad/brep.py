@@ -1,0 +1,538 @@
+"""The B-rep: shared edges, trimmed faces, shells and solids, checked by OCCT.
+
+Input is the numpy plan of :mod:`meshcad_vtk.core.edges`: one curve per shared chain,
+vertices where chains meet (and where a periodic face's seam crosses a loop), and each
+face's loops as ordered pieces. Every piece becomes one ``TopoDS_Edge`` used by both
+faces, so the faces are topologically connected by construction; sewing only groups them
+into shells. Pcurves come from OCCT's projection (``ShapeFix_Wire::FixEdgeCurves``),
+which also records how far the surface is from each edge as the edge's tolerance.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import KernelError
+from .occ import to_occ_curve, to_occ_surface
+
+
+@dataclass
+class FaceBuild:
+    """One face's outcome in the B-rep: ``status`` "ok" or "failed" and why."""
+
+    id: int
+    status: str = "ok"
+    reason: str = ""
+    max_edge_tolerance: float = 0.0
+    shape: object = None
+
+
+@dataclass
+class BRep:
+    """The assembled model.
+
+    Attributes
+    ----------
+    shape : TopoDS_Shape
+        A solid, a shell, a face, or a compound of those (one per body).
+    solids, shells, faces : int
+    valid : bool
+        ``BRepCheck_Analyzer`` on the whole shape.
+    problems : list of str
+        What the checker flagged, per face where it can tell.
+    max_edge_tolerance : float
+    volume : float or None
+        Sum over the solids; None without a solid.
+    faces_built : dict[int, FaceBuild]
+    """
+
+    shape: object
+    solids: int
+    shells: int
+    faces: int
+    valid: bool
+    max_edge_tolerance: float
+    volume: float | None
+    problems: list = field(default_factory=list)
+    faces_built: dict = field(default_factory=dict)
+    free_edges: int = 0
+
+
+def _occ():
+    try:
+        from OCP import BRepBuilderAPI, BRepLib, ShapeFix, TopoDS  # noqa: F401
+    except ImportError as exc:  # pragma: no cover - depends on the install
+        raise KernelError(
+            "OpenCASCADE (OCP) is not installed: pip install 'meshcad-vtk[cad]' "
+            f"(cadquery-ocp-novtk) ({exc}).") from exc
+
+
+def _pnt(p):
+    from OCP.gp import gp_Pnt
+
+    return gp_Pnt(float(p[0]), float(p[1]), float(p[2]))
+
+
+def hash_shape(shape):
+    """A hash equal for shapes that are IsSame (same TShape and location)."""
+    return hash(shape)
+
+
+def edge_tolerances(shape):
+    """Largest tolerance over the edges of a shape (0 for none)."""
+    from OCP.BRep import BRep_Tool
+    from OCP.TopAbs import TopAbs_EDGE
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    worst = 0.0
+    exp = TopExp_Explorer(shape, TopAbs_EDGE)
+    while exp.More():
+        worst = max(worst, BRep_Tool.Tolerance_s(TopoDS.Edge_s(exp.Current())))
+        exp.Next()
+    return worst
+
+
+def count(shape, kind):
+    """Number of distinct sub-shapes of a kind ("FACE", "SHELL", "SOLID", "EDGE")."""
+    from OCP import TopAbs
+    from OCP.TopExp import TopExp
+    from OCP.TopTools import TopTools_IndexedMapOfShape
+
+    m = TopTools_IndexedMapOfShape()
+    TopExp.MapShapes_s(shape, getattr(TopAbs, f"TopAbs_{kind}"), m)
+    return m.Extent()
+
+
+def check_problems(shape):
+    """Names of the BRepCheck statuses that are not NoError, over all sub-shapes."""
+    from OCP.BRepCheck import BRepCheck_Analyzer
+    from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_SHELL, TopAbs_SOLID, TopAbs_VERTEX
+    from OCP.TopExp import TopExp_Explorer
+
+    ana = BRepCheck_Analyzer(shape)
+    found = set()
+    for typ in (TopAbs_VERTEX, TopAbs_EDGE, TopAbs_FACE, TopAbs_SHELL, TopAbs_SOLID):
+        exp = TopExp_Explorer(shape, typ)
+        while exp.More():
+            r = ana.Result(exp.Current())
+            if r is not None:
+                for st in r.Status():
+                    if st.name != "BRepCheck_NoError":
+                        found.add(f"{typ.name[7:].lower()}: {st.name[10:]}")
+                r.InitContextIterator()
+                while r.MoreShapeInContext():
+                    for st in r.StatusOnShape():
+                        if st.name != "BRepCheck_NoError":
+                            found.add(f"{typ.name[7:].lower()} in context: {st.name[10:]}")
+                    r.NextShapeInContext()
+            exp.Next()
+    return sorted(found)
+
+
+class _Builder:
+    def __init__(self, plan, precision):
+        from OCP.BRep import BRep_Builder
+
+        self.plan = plan
+        self.precision = precision
+        self.bb = BRep_Builder()
+        self.vertices = {}
+        self.curves = {}
+        self.edges = {}
+
+    def vertex(self, key, point):
+        v = self.vertices.get(key)
+        if v is None:
+            from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeVertex
+
+            v = BRepBuilderAPI_MakeVertex(_pnt(point)).Vertex()
+            self.vertices[key] = v
+        return v
+
+    def chain_vertex(self, chain, t):
+        key = self.plan.vertex_key(chain.key, t)
+        return self.vertex(key, chain.curve.evaluate([t % 1.0 if chain.closed else t])[0])
+
+    def edge(self, piece):
+        """The shared edge of a piece, in its chain's direction."""
+        from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge
+
+        k = (piece.chain, piece.index)
+        e = self.edges.get(k)
+        if e is not None:
+            return e
+        ch = self.plan.chains[piece.chain]
+        g = self.curves.get(piece.chain)
+        if g is None:
+            g = self.curves[piece.chain] = to_occ_curve(ch.curve)
+        t0, t1 = self.plan.piece_range(piece)
+        v0, v1 = self.chain_vertex(ch, t0), self.chain_vertex(ch, t1)
+        mk = BRepBuilderAPI_MakeEdge(g, v0, v1, float(t0), float(t1))
+        if not mk.IsDone():
+            raise KernelError(f"edge of chain {piece.chain[0]}..{piece.chain[-1]} piece "
+                              f"{piece.index}: BRepBuilderAPI_MakeEdge failed (error {mk.Error()}).")
+        e = self.edges[k] = mk.Edge()
+        return e
+
+    def oriented(self, piece):
+        from OCP.TopoDS import TopoDS
+
+        e = self.edge(piece)
+        return TopoDS.Edge_s(e.Reversed()) if piece.reversed else e
+
+    def wire(self, edges):
+        from OCP.TopoDS import TopoDS_Wire
+
+        w = TopoDS_Wire()
+        self.bb.MakeWire(w)
+        for e in edges:
+            self.bb.Add(w, e)
+        w.Closed(True)
+        return w
+
+
+#: Pcurve samples per chain segment (between two nodes) of a piece.
+PCURVE_SAMPLES = 4
+
+
+def _to_occ_curve2d(spline):
+    """A ``Geom2d_BSplineCurve`` from a clamped scipy BSpline with 2-D coefficients."""
+    from OCP.Geom2d import Geom2d_BSplineCurve
+    from OCP.gp import gp_Pnt2d
+    from OCP.TColgp import TColgp_Array1OfPnt2d
+    from OCP.TColStd import TColStd_Array1OfInteger, TColStd_Array1OfReal
+
+    from .occ import knots_and_multiplicities
+
+    c = np.asarray(spline.c, dtype=float)
+    k = int(spline.k)
+    knots, mults = knots_and_multiplicities(spline.t, k, len(c), False)
+    poles = TColgp_Array1OfPnt2d(1, len(c))
+    for i, q in enumerate(c):
+        poles.SetValue(i + 1, gp_Pnt2d(float(q[0]), float(q[1])))
+    kn = TColStd_Array1OfReal(1, len(knots))
+    for i, x in enumerate(knots):
+        kn.SetValue(i + 1, float(x))
+    mu = TColStd_Array1OfInteger(1, len(mults))
+    for i, m in enumerate(mults):
+        mu.SetValue(i + 1, int(m))
+    return Geom2d_BSplineCurve(poles, kn, mu, k, False)
+
+
+def _piece_uv(b, piece, surface, node_uv, periodic):
+    """The pcurve of a piece on one face: parameters along its chain's curve, projected.
+
+    Starting values interpolate the face's node parameters along the chain (unwrapped in
+    a periodic u); Newton projection of the curve's samples then gives the foot points,
+    kept on the branch of their start. Returns (t (q,), uv (q, 2)) in the chain's
+    direction.
+    """
+    ch = b.plan.chains[piece.chain]
+    t0, t1 = b.plan.piece_range(piece)
+    p = ch.params
+    nuv = np.array([node_uv[i] for i in ch.key], dtype=float)
+    if periodic:
+        nuv[:, 0] = np.unwrap(nuv[:, 0] * 2 * np.pi) / (2 * np.pi)
+    if ch.closed:
+        # One more period, for pieces that run past the chain's start (t in [s, s + 1]).
+        shift = nuv[-1] - nuv[0]
+        p = np.concatenate([p[:-1], p + 1.0])
+        nuv = np.concatenate([nuv[:-1], nuv + shift])
+    inside = np.count_nonzero((p > t0) & (p < t1))
+    q = max(8, PCURVE_SAMPLES * (inside + 1) + 1)
+    t = np.linspace(t0, t1, q)
+    guess = np.column_stack([np.interp(t, p, nuv[:, 0]), np.interp(t, p, nuv[:, 1])])
+    pts = ch.curve.evaluate(np.mod(t, 1.0) if ch.closed else t)
+    u, v, _ = surface.project(pts, u0=np.mod(guess[:, 0], 1.0) if periodic else guess[:, 0],
+                              v0=guess[:, 1])
+    if periodic:
+        u = guess[:, 0] + ((u - guess[:, 0] + 0.5) % 1.0 - 0.5)
+    return t, np.column_stack([u, v])
+
+
+def _signed_area(q):
+    return 0.5 * float(np.sum(q[:, 0] * np.roll(q[:, 1], -1) - np.roll(q[:, 0], -1) * q[:, 1]))
+
+
+def _orientation_in_uv(face, uv, periodic):
+    """+1 if the face's triangles keep their orientation in (u, v), else -1."""
+    from ..core.geometry import unwrap_periodic
+
+    tuv = unwrap_periodic(uv[face.triangles], periodic)
+    e1 = tuv[:, 1] - tuv[:, 0]
+    e2 = tuv[:, 2] - tuv[:, 0]
+    return 1 if np.sum(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]) >= 0 else -1
+
+
+def _seam_edge(b, gsurf, surface, u_seam, va_vertex, vb_vertex, pa, pb):
+    """The seam: isoline u = u_seam from vertex A to B, with pcurves at u_seam + 1
+    (forward use) and u_seam (reversed use)."""
+    from OCP.BRep import BRep_Tool
+    from OCP.Geom2d import Geom2d_Line
+    from OCP.TopAbs import TopAbs_FORWARD, TopAbs_REVERSED
+    from OCP.TopoDS import TopoDS_Edge
+    from OCP.gp import gp_Dir2d, gp_Pnt2d
+    from OCP.TopLoc import TopLoc_Location
+
+    _, va, _ = surface.project(pa[None], u0=[u_seam], v0=[0.0])
+    _, vb, _ = surface.project(pb[None], u0=[u_seam], v0=[1.0])
+    va, vb = float(va[0]), float(vb[0])
+    iso = gsurf.UIso(float(u_seam))
+    # The loop vertices sit on the shared curves, off the surface by the fit error: the
+    # seam is built from parts (MakeEdge would refuse the gap) and its vertex tolerances
+    # grow to cover that gap.
+    e = TopoDS_Edge()
+    b.bb.MakeEdge(e, iso, b.precision)
+    b.bb.Add(e, va_vertex.Oriented(TopAbs_FORWARD))
+    b.bb.Add(e, vb_vertex.Oriented(TopAbs_REVERSED))
+    b.bb.Range(e, va, vb)
+    for vert, v, p in ((va_vertex, va, pa), (vb_vertex, vb, pb)):
+        q = iso.Value(v)
+        gap = float(np.linalg.norm(np.array([q.X(), q.Y(), q.Z()]) - p))
+        b.bb.UpdateVertex(vert, max(BRep_Tool.Tolerance_s(vert), 1.001 * gap))
+    up = Geom2d_Line(gp_Pnt2d(float(u_seam) + 1.0, 0.0), gp_Dir2d(0.0, 1.0))
+    lo = Geom2d_Line(gp_Pnt2d(float(u_seam), 0.0), gp_Dir2d(0.0, 1.0))
+    b.bb.UpdateEdge(e, up, lo, gsurf, TopLoc_Location(), b.precision)
+    return e
+
+
+def _make_face(b, face, surface, uv, floops):
+    """One trimmed face with its pcurves; raises KernelError with the reason."""
+    from scipy.interpolate import make_interp_spline
+
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace
+    from OCP.ShapeFix import ShapeFix_Edge
+    from OCP.TopAbs import TopAbs_EDGE
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopLoc import TopLoc_Location
+    from OCP.TopoDS import TopoDS
+
+    from ..core.geometry import unwrap_periodic
+
+    gsurf = to_occ_surface(surface)
+    periodic = bool(surface.periodic[0])
+    sense = _orientation_in_uv(face, uv, periodic)
+    node_uv = dict(zip(face.vertex_index.tolist(), uv))
+    loc = TopLoc_Location()
+
+    def flipped(pcs):
+        return [type(p)(p.chain, p.index, not p.reversed) for p in reversed(pcs)]
+
+    def place(pcs, u_start=None, centre=None):
+        """Pcurves of a loop's pieces, shifted by whole periods so the loop is
+        continuous in (u, v) from u_start (or centred in the seam's period)."""
+        out = []
+        cur = u_start
+        for pc in pcs:
+            t, q = _piece_uv(b, pc, surface, node_uv, periodic)
+            if periodic:
+                first = q[-1, 0] if pc.reversed else q[0, 0]
+                ref = cur if cur is not None else first
+                q[:, 0] += np.round(ref - first)
+                cur = q[0, 0] if pc.reversed else q[-1, 0]
+            out.append((pc, t, q))
+        if periodic and u_start is not None and out:
+            # Both ends of a loop around the tube lie on the seam: snap them onto it in
+            # (u, v) (the 3-D gap is within the vertex tolerance), else the wire has a
+            # 2-D gap there and OCCT cannot orient the face.
+            pc, _, q = out[0]
+            q[-1 if pc.reversed else 0, 0] = u_start
+            pc, _, q = out[-1]
+            end = q[0, 0] if pc.reversed else q[-1, 0]
+            q[0 if pc.reversed else -1, 0] = u_start + np.round(end - u_start)
+        if periodic and centre is not None:
+            mean = np.mean(np.concatenate([q[:, 0] for _, _, q in out]))
+            k = np.floor(mean - centre)
+            for _, _, q in out:
+                q[:, 0] -= k
+        return out
+
+    wire_parts = []  # per wire: list of (piece, t, uv) and seam markers
+    wrapping = [i for i, w in enumerate(floops.wraps) if w]
+    seam_edge = None
+    if periodic and wrapping:
+        if len(wrapping) != 2:
+            raise KernelError(f"{len(wrapping)} loops go around the periodic surface; "
+                              "only tubes (two) are supported.")
+        # After orientation (face on the left in uv) the loop running +u is the bottom.
+        signed = {i: floops.wraps[i] * sense for i in wrapping}
+        if sorted(signed.values()) != [-1, 1]:
+            raise KernelError("the two loops around the tube run the same way.")
+        bottom = next(i for i in wrapping if signed[i] == 1)
+        top = next(i for i in wrapping if signed[i] == -1)
+
+        def seq(i):
+            pcs = floops.loops[i]
+            # Reversed, a loop still starts at its seam vertex (where it used to end).
+            return flipped(pcs) if sense < 0 else list(pcs)
+
+        bot, tp = seq(bottom), seq(top)
+
+        def start_vertex(pcs):
+            p = pcs[0]
+            ch = b.plan.chains[p.chain]
+            t0, t1 = b.plan.piece_range(p)
+            t = t1 if p.reversed else t0
+            return b.chain_vertex(ch, t), ch.curve.evaluate([t % 1.0 if ch.closed else t])[0]
+
+        va, pa = start_vertex(bot)
+        vb, pb = start_vertex(tp)
+        seam_edge = _seam_edge(b, gsurf, surface, floops.seam, va, vb, pa, pb)
+        wire_parts.append(place(bot, u_start=floops.seam) + ["seam+"]
+                          + place(tp, u_start=floops.seam + 1.0) + ["seam-"])
+        for i, pcs in enumerate(floops.loops):
+            if i not in wrapping:
+                wire_parts.append(place(seq(i), centre=floops.seam))
+    else:
+        for i, (pcs, lp) in enumerate(zip(floops.loops, face.loops)):
+            # OCCT: the outer wire runs counter-clockwise in (u, v), holes clockwise.
+            ccw = _signed_area(uv[lp]) > 0
+            wire_parts.append(place(list(pcs) if ccw == (i == 0) else flipped(pcs)))
+    wires = []
+    for parts in wire_parts:
+        edges = []
+        for item in parts:
+            if item == "seam+":
+                edges.append(seam_edge)
+            elif item == "seam-":
+                edges.append(TopoDS.Edge_s(seam_edge.Reversed()))
+            else:
+                pc, t, q = item
+                spline = make_interp_spline(t, q, k=3)
+                e = b.edge(pc)
+                b.bb.UpdateEdge(e, _to_occ_curve2d(spline), gsurf, loc, b.precision)
+                edges.append(b.oriented(pc))
+        wires.append(b.wire(edges))
+    mk = BRepBuilderAPI_MakeFace(gsurf, wires[0], False)
+    for w in wires[1:]:
+        mk.Add(w)
+    if not mk.IsDone():
+        raise KernelError(f"BRepBuilderAPI_MakeFace failed (error {mk.Error()}).")
+    occ_face = mk.Face()
+    # Same parameter: each edge's tolerance becomes the true distance between its 3-D
+    # curve and its pcurves (what the report calls edge tolerance).
+    fix_edge = ShapeFix_Edge()
+    exp = TopExp_Explorer(occ_face, TopAbs_EDGE)
+    while exp.More():
+        fix_edge.FixSameParameter(TopoDS.Edge_s(exp.Current()), occ_face, b.precision)
+        exp.Next()
+    # Outward: the surface normal against the mesh's triangle normals.
+    p, t = face.points, face.triangles
+    n_mesh = np.cross(p[t[:, 1]] - p[t[:, 0]], p[t[:, 2]] - p[t[:, 0]])
+    c = unwrap_periodic(uv[t], periodic).mean(axis=1)
+    if periodic:
+        c[:, 0] = np.mod(c[:, 0], 1.0)
+    n_surf = surface.normals(c[:, 0], c[:, 1])
+    if float(np.sum(np.einsum("ij,ij->i", n_surf, n_mesh))) < 0:
+        occ_face = TopoDS.Face_s(occ_face.Reversed())
+    return occ_face
+
+
+def build_brep(items, plan, *, precision):
+    """Trimmed faces on shared edges, sewn into shells and solids.
+
+    Parameters
+    ----------
+    items : sequence of (Face, BSplineSurface, (n, 2) uv)
+        The faces to build, with their surfaces and the fitted parameters of their points.
+    plan : EdgePlan
+    precision : float
+        Geometric precision for OCCT (a small fraction of the model size).
+
+    Returns
+    -------
+    BRep
+    """
+    _occ()
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeSolid, BRepBuilderAPI_Sewing
+    from OCP.BRepCheck import BRepCheck_Analyzer
+    from OCP.BRepGProp import BRepGProp
+    from OCP.BRepLib import BRepLib
+    from OCP.GProp import GProp_GProps
+    from OCP.TopAbs import TopAbs_SHELL
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS, TopoDS_Compound
+
+    b = _Builder(plan, precision)
+    built = {}
+    faces = []
+    for face, surface, uv in items:
+        fb = FaceBuild(id=face.id)
+        try:
+            occ_face = _make_face(b, face, surface, np.asarray(uv, dtype=float), plan.faces[face.id])
+            problems = check_problems(occ_face)
+            if problems:
+                raise KernelError("; ".join(problems))
+            fb.shape = occ_face
+            fb.max_edge_tolerance = edge_tolerances(occ_face)
+            faces.append(occ_face)
+        except KernelError as exc:
+            fb.status, fb.reason = "failed", f"B-rep: {exc}"
+        except Exception as exc:  # OCCT's Standard_Failure subclasses
+            fb.status, fb.reason = "failed", f"B-rep: OCCT {type(exc).__name__}: {exc}"
+        built[face.id] = fb
+    if not faces:
+        raise KernelError("no face could be built.")
+    sew = BRepBuilderAPI_Sewing(precision, True, True, True, False)
+    for f in faces:
+        sew.Add(f)
+    sew.Perform()
+    sewn = sew.SewedShape()
+    if sewn.IsNull():
+        raise KernelError("sewing returned no shape.")
+    for fb in built.values():
+        if fb.shape is not None and sew.IsModifiedSubShape(fb.shape):
+            fb.shape = sew.ModifiedSubShape(fb.shape)
+    out = TopoDS_Compound()
+    b.bb.MakeCompound(out)
+    solids = shells = 0
+    volume = 0.0
+    exp = TopExp_Explorer(sewn, TopAbs_SHELL)
+    parts = []
+    while exp.More():
+        shell = TopoDS.Shell_s(exp.Current())
+        exp.Next()
+        closed = BRepLib.IsClosed_s(shell) if hasattr(BRepLib, "IsClosed_s") else shell.Closed()
+        if closed:
+            ms = BRepBuilderAPI_MakeSolid(shell)
+            if not ms.IsDone():
+                raise KernelError("BRepBuilderAPI_MakeSolid failed on a closed shell.")
+            solid = ms.Solid()
+            if not BRepLib.OrientClosedSolid_s(solid):
+                raise KernelError("the closed shell does not bound a volume (OrientClosedSolid).")
+            props = GProp_GProps()
+            BRepGProp.VolumeProperties_s(solid, props)
+            volume += props.Mass()
+            parts.append(solid)
+            solids += 1
+        else:
+            parts.append(shell)
+            shells += 1
+    if not parts:  # lone faces: what sewing gave (a face, or a compound of faces)
+        parts = [sewn]
+    for p in parts:
+        b.bb.Add(out, p)
+    shape = parts[0] if len(parts) == 1 else out
+    # Faces as they are in the final shape (the solid fix may rebuild some), for names.
+    final = {}
+    from OCP.TopAbs import TopAbs_FACE
+
+    exp = TopExp_Explorer(shape, TopAbs_FACE)
+    while exp.More():
+        final.setdefault(hash_shape(exp.Current()), []).append(TopoDS.Face_s(exp.Current()))
+        exp.Next()
+    for fb in built.values():
+        if fb.shape is not None:
+            same = [g for g in final.get(hash_shape(fb.shape), []) if g.IsSame(fb.shape)]
+            if not same:  # a hash that ignores IsSame: search
+                same = [g for gs in final.values() for g in gs if g.IsSame(fb.shape)]
+            fb.shape = same[0] if same else None
+    valid = BRepCheck_Analyzer(shape).IsValid()
+    return BRep(shape=shape, solids=solids, shells=shells, faces=count(shape, "FACE"),
+                valid=bool(valid), max_edge_tolerance=edge_tolerances(shape),
+                volume=volume if solids else None,
+                problems=[] if valid else check_problems(shape), faces_built=built,
+                free_edges=int(sew.NbFreeEdges()))

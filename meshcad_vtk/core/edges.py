@@ -1,0 +1,279 @@
+"""The edge graph of a B-rep, planned on arrays before any CAD kernel sees it.
+
+Method.md step 5: one curve per shared chain of mesh edges, so that both faces of a CAD
+edge hold the same geometry. This module fits those curves, places the vertices, and
+lists each face's loops as ordered, oriented edge pieces. On a surface that is periodic
+in u (a tube) the kernel needs a seam edge from loop to loop; the seam runs along the
+isoline ``u = u_seam``, and every loop it meets is split there, so the seam ends on
+vertices of the loop edges (not a hair beside them).
+
+Everything here is numpy; :mod:`meshcad_vtk.cad.brep` turns the plan into OCCT shapes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+from .curves import chord_parameters, fit_edge_curve
+
+__all__ = ["Chain", "Piece", "FaceLoops", "EdgePlan", "plan_edges"]
+
+#: Candidate seam positions tried per periodic face (the one crossing fewest loop
+#: segments, farthest from a node, wins).
+SEAM_CANDIDATES = 32
+
+
+@dataclass
+class Chain:
+    """One shared chain of boundary nodes and its curve.
+
+    Attributes
+    ----------
+    key : tuple of int
+        Boundary point indices, as both faces hold them.
+    points : (n, 3) float
+    closed : bool
+        First node == last node (a loop without corners).
+    curve : BSplineCurve
+        Through (or, for dense chains, near) the nodes; domain [0, 1].
+    params : (n,) float
+        Curve parameter of each node.
+    splits : list of float
+        Extra vertices (seam crossings), as curve parameters.
+    """
+
+    key: tuple
+    points: np.ndarray
+    closed: bool
+    curve: object
+    params: np.ndarray
+    splits: list = field(default_factory=list)
+
+    def breaks(self):
+        """Sorted vertex parameters of the chain's pieces, last = first + 1 if closed."""
+        s = sorted(set(float(x) for x in self.splits))
+        if self.closed:
+            if not s:
+                return [0.0, 1.0]
+            return s + [s[0] + 1.0]
+        return [0.0] + [x for x in s if 0.0 < x < 1.0] + [1.0]
+
+
+@dataclass
+class Piece:
+    """An oriented piece of a chain between two consecutive vertices.
+
+    ``index`` counts the chain's pieces from its start; ``reversed`` means the loop runs
+    against the chain's direction.
+    """
+
+    chain: tuple
+    index: int
+    reversed: bool
+
+
+@dataclass
+class FaceLoops:
+    """A face's loops as pieces, and its seam if it is periodic in u.
+
+    Attributes
+    ----------
+    loops : list of list of Piece
+        In the loop's own order (face on the left, seen from the outward side), outer
+        loop first. For a periodic face each wrapping loop starts at its seam vertex.
+    wraps : list of int
+        Per loop, its winding in u (0 for a loop that does not go around).
+    seam : float or None
+        ``u_seam`` for a periodic face with wrapping loops.
+    """
+
+    loops: list
+    wraps: list
+    seam: float | None = None
+
+
+@dataclass
+class EdgePlan:
+    chains: dict
+    faces: dict  # face id -> FaceLoops
+
+    def vertex_key(self, chain_key, t):
+        """A hashable key of the vertex at parameter t of a chain.
+
+        Chain ends are boundary nodes (shared by the chains meeting there); split points
+        belong to their chain.
+        """
+        ch = self.chains[chain_key]
+        tt = float(t) % 1.0 if ch.closed else float(t)
+        if not ch.closed and tt in (0.0, 1.0):
+            return ("node", chain_key[0] if tt == 0.0 else chain_key[-1])
+        if ch.closed and not ch.splits:
+            return ("node", chain_key[0])
+        return plan_key(ch, t)
+
+    def piece_range(self, piece):
+        """(t_start, t_end) of a piece along its chain's curve, in the chain's direction."""
+        b = self.chains[piece.chain].breaks()
+        return b[piece.index], b[piece.index + 1]
+
+
+def _loop_chain_order(loop_b, chains):
+    """Chains of one loop in loop order: list of (position, key, reversed)."""
+    pos = {int(v): i for i, v in enumerate(loop_b.tolist())}
+    n = len(loop_b)
+    items = []
+    for key in chains:
+        i = pos.get(key[0])
+        if i is None:
+            continue
+        if int(loop_b[(i + 1) % n]) == key[1]:
+            items.append((i, key, False))
+        elif int(loop_b[(i - 1) % n]) == key[1]:
+            items.append((pos[key[-1]], key, True))
+    items.sort(key=lambda x: x[0])
+    return items
+
+
+def _loop_positions(items, chains, n):
+    """For each loop position: (chain key, chain node index, reversed)."""
+    out = [None] * n
+    for start, key, rev in items:
+        m = len(key) - 1  # segments
+        for j in range(m):
+            out[(start + j) % n] = (key, (m - j) if rev else j, rev)
+    return out
+
+
+def _winding(u):
+    """Turns in u (period 1) of a closed loop of parameters."""
+    d = np.diff(np.append(u, u[0]))
+    return int(np.round(np.sum((d + 0.5) % 1.0 - 0.5)))
+
+
+def _choose_seam(us_loops, wraps):
+    """u_seam crossing the fewest loop segments, as far from the nodes as possible."""
+    nodes = np.concatenate([np.mod(u, 1.0) for u in us_loops])
+    cand = (np.arange(SEAM_CANDIDATES) + 0.5) / SEAM_CANDIDATES
+    best = None
+    for c in cand:
+        crossings = 0
+        for u, w in zip(us_loops, wraps):
+            uu = np.append(u, u[0] + w)
+            cross = np.floor(uu[1:] - c) != np.floor(uu[:-1] - c)
+            crossings += int(cross.sum())
+        gap = float(np.min(np.abs((nodes - c + 0.5) % 1.0 - 0.5)))
+        score = (crossings, -gap)
+        if best is None or score < best[0]:
+            best = (score, c)
+    return float(best[1])
+
+
+def plan_edges(faces, uv, periodic, *, degree=3, tolerance=None):
+    """Curves, vertices and ordered loop pieces for a set of faces.
+
+    Parameters
+    ----------
+    faces : sequence of Face
+        From :func:`~meshcad_vtk.core.faces.build_faces`; only the faces to build (a
+        failed face's neighbours then end on free edges).
+    uv : dict[int, (n, 2) float]
+        Per face id, the fitted surface parameters of the face's points.
+    periodic : dict[int, bool]
+        Per face id, whether its surface is periodic in u (period 1).
+    degree : int
+        Curve degree.
+    tolerance : float, optional
+        Curve approximation tolerance for dense chains (default: curves module's).
+
+    Returns
+    -------
+    EdgePlan
+    """
+    gpts = {}
+    for f in faces:
+        for i, p in zip(f.vertex_index.tolist(), f.points):
+            gpts[i] = p
+    keys = []
+    for f in faces:
+        for cl in f.neighbours.values():
+            for c in cl:
+                keys.append(tuple(int(x) for x in c))
+    chains = {}
+    for key in dict.fromkeys(keys):
+        pts = np.array([gpts[i] for i in key])
+        closed = key[0] == key[-1]
+        try:
+            curve = fit_edge_curve(pts, degree=degree, tolerance=tolerance)
+        except InputError:
+            raise
+        chains[key] = Chain(key=key, points=pts, closed=closed, curve=curve,
+                            params=chord_parameters(pts))
+    # Loop order of chains per face; seams and their crossings on periodic faces.
+    orders, seams = {}, {}
+    for f in faces:
+        fchains = [tuple(int(x) for x in c) for cl in f.neighbours.values() for c in cl]
+        local = {int(b): i for i, b in enumerate(f.vertex_index.tolist())}
+        face_uv = np.asarray(uv[f.id], dtype=float)
+        loops = []
+        for loop in f.loops:
+            loop_b = f.vertex_index[loop]
+            items = _loop_chain_order(loop_b, fchains)
+            loops.append((loop_b, items, face_uv[loop]))
+        orders[f.id] = loops
+        if not periodic.get(f.id, False):
+            continue
+        wraps = [_winding(q[:, 0]) for _, _, q in loops]
+        if not any(wraps):
+            continue
+        us = [np.unwrap(q[:, 0] * 2 * np.pi) / (2 * np.pi) for _, _, q in loops]
+        seam = _choose_seam(us, wraps)
+        seams[f.id] = (seam, set())
+        for (loop_b, items, q), u, w in zip(loops, us, wraps):
+            if w == 0:
+                continue
+            n = len(loop_b)
+            where = _loop_positions(items, chains, n)
+            uu = np.append(u, u[0] + w)
+            cross = np.flatnonzero(np.floor(uu[1:] - seam) != np.floor(uu[:-1] - seam))
+            for j in cross:
+                a, b = uu[j], uu[j + 1]
+                k = np.floor(max(a, b) - seam) + seam  # the seam value between a and b
+                lam = float(np.clip((k - a) / (b - a), 0.0, 1.0))
+                key, node, rev = where[j]
+                ch = chains[key]
+                nxt = node - 1 if rev else node + 1
+                t = ch.params[node] + lam * (ch.params[nxt] - ch.params[node])
+                ch.splits.append(float(t))
+                seams[f.id][1].add(plan_key(ch, t))
+    # Pieces per loop, in loop order; periodic loops start at their seam vertex.
+    plan = EdgePlan(chains=chains, faces={})
+    for f in faces:
+        seam, own = seams.get(f.id, (None, set()))
+        out, wraps = [], []
+        for loop_b, items, q in orders[f.id]:
+            seq = []
+            for _, key, rev in items:
+                npieces = len(chains[key].breaks()) - 1
+                idx = range(npieces - 1, -1, -1) if rev else range(npieces)
+                seq.extend(Piece(key, i, rev) for i in idx)
+            w = _winding(q[:, 0]) if seam is not None else 0
+            if w:
+                # Rotate so the loop starts at a seam vertex.
+                for s, pc in enumerate(seq):
+                    t0 = plan.piece_range(pc)[1 if pc.reversed else 0]
+                    if plan_key(chains[pc.chain], t0) in own:
+                        seq = seq[s:] + seq[:s]
+                        break
+            out.append(seq)
+            wraps.append(w)
+        plan.faces[f.id] = FaceLoops(loops=out, wraps=wraps, seam=seam)
+    return plan
+
+
+def plan_key(chain, t):
+    """Key of a split vertex of a chain at parameter t."""
+    tt = float(t) % 1.0 if chain.closed else float(t)
+    return ("split", chain.key, round(tt, 12))

@@ -1,0 +1,148 @@
+"""B-rep and STEP on the shipped samples: valid closed solids, the CAD face count, the
+volume, face names and edge tolerances as OCCT reads the file back."""
+
+import json
+import os
+import re
+
+import numpy as np
+import pytest
+
+pytest.importorskip("OCP")
+
+from meshcad_vtk.cad.brep import count  # noqa: E402
+from meshcad_vtk.cad.step import read_step  # noqa: E402
+from meshcad_vtk.cli import main  # noqa: E402
+from meshcad_vtk.pipeline import reconstruct  # noqa: E402
+
+HERE = os.path.dirname(__file__)
+DATA = os.path.join(HERE, "..", "sample_data")
+
+# (file, CAD faces). Edge tolerances below 1e-4 of the diagonal hold on the ones marked
+# True; the coarse ones miss it (see the README's "Known limits").
+SAMPLES = [
+    ("l_bracket_tet4.msh", 14, False),
+    ("l_bracket_tet10.msh", 14, True),
+    ("pipe_bend_tet4.msh", 13, False),
+    ("pipe_bend_tet10.msh", 13, False),
+    ("block_hole_ccx.frd", 7, True),
+    ("exact_block_tet10.msh", 8, None),
+]
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    out = {}
+    folder = tmp_path_factory.mktemp("step")
+    for name, _, _ in SAMPLES:
+        rec = reconstruct(os.path.join(DATA, name))
+        rec.build_brep()
+        path = folder / (os.path.splitext(name)[0] + ".step")
+        rec.write_step(path)
+        out[name] = (rec, path)
+    return out
+
+
+@pytest.mark.parametrize("name,n_faces,tight", SAMPLES)
+def test_sample_is_one_valid_closed_solid(built, name, n_faces, tight):
+    rec, path = built[name]
+    m = rec.report()["model"]
+    assert m["valid"] is True, m["problems"]
+    assert (m["solids"], m["shells"], m["faces"]) == (1, 0, n_faces)
+    assert all(f.status != "failed" for f in rec.faces)
+    # Volume of the solid against the deformed mesh's (divergence theorem).
+    assert abs(m["volume"] / m["mesh_volume"] - 1.0) < 0.01
+    # The file as OCCT reads it back.
+    shape = read_step(path)
+    assert count(shape, "SOLID") == 1 and count(shape, "FACE") == n_faces
+    if tight:
+        assert m["max_edge_tolerance"] <= 1e-4 * rec.mesh.diagonal
+    else:
+        assert m["max_edge_tolerance"] > 0
+
+
+def test_step_faces_carry_fe_names_and_header(built):
+    rec, path = built["l_bracket_tet4.msh"]
+    text = open(path, encoding="ascii", errors="replace").read()
+    names = re.findall(r"ADVANCED_FACE\('([^']*)'", text)
+    expected = sorted(f.name or f"face_{f.id}" for f in rec.faces)
+    assert sorted(names) == expected
+    assert "meshcad" in text.split("ENDSEC;")[0]
+    assert "l_bracket_tet4.msh" in text.split("ENDSEC;")[0]
+    assert "AUTOMOTIVE_DESIGN" in text
+
+
+def test_schema_and_units(tmp_path):
+    rec = reconstruct(os.path.join(DATA, "block_hole_ccx.frd"))
+    rec.write_step(tmp_path / "a.step", schema="ap242", units="m")
+    text = (tmp_path / "a.step").read_text(errors="replace")
+    assert "AP242" in text.upper() or "MANAGED_MODEL_BASED_3D_ENGINEERING" in text.upper()
+    assert re.search(r"SI_UNIT\(\$,\.METRE\.\)", text)
+    assert not re.search(r"SI_UNIT\(\.MILLI\.,\.METRE\.\)", text)
+
+
+def test_cli_step_vtm_report_and_jobs_give_the_same_geometry(tmp_path):
+    src = os.path.join(DATA, "block_hole_ccx.frd")
+    outs = {}
+    for jobs in (1, 2):
+        step = tmp_path / f"j{jobs}.step"
+        rep = tmp_path / f"j{jobs}.json"
+        vtm = tmp_path / f"j{jobs}.vtm"
+        assert main(["reconstruct", src, "-o", str(step), "--report", str(rep),
+                     "--vtk", str(vtm), "--jobs", str(jobs)]) == 0
+        r = json.loads(rep.read_text())
+        outs[jobs] = r
+        assert r["model"]["valid"] and r["model"]["solids"] == 1
+        for key in ("valid", "solids", "shells", "faces", "max_edge_tolerance", "volume"):
+            assert key in r["model"]
+        for f in r["faces"]:
+            for key in ("id", "points", "inserted", "control_net", "mean_dist", "mrms",
+                        "max_dist", "tolerance_met", "seconds", "status", "reason"):
+                assert key in f
+        assert set(r["timings"]) >= {"read", "faces", "insertion", "fit", "brep", "step"}
+        blocks = re.findall(r'file="([^"]+)"', vtm.read_text())
+        assert len(blocks) == 7 and all((tmp_path / b).is_file() for b in blocks)
+    a, b = outs[1], outs[2]
+    for fa, fb in zip(a["faces"], b["faces"]):
+        assert fa["id"] == fb["id"] and fa["control_net"] == fb["control_net"]
+        assert fa["max_dist"] == fb["max_dist"] and fa["mrms"] == fb["mrms"]
+    assert a["model"]["volume"] == b["model"]["volume"]
+
+
+def test_open_shell_is_a_result_not_a_failure(tmp_path):
+    """A single patch (no closed shell) gives an open shell/face and exit code 0."""
+    import meshio
+
+    n = 12
+    x, y = np.meshgrid(np.linspace(0, 1, n), np.linspace(0, 1, n), indexing="ij")
+    pts = np.column_stack([x.ravel(), y.ravel(), 0.1 * np.sin(3 * x.ravel()) * y.ravel()])
+    idx = np.arange(n * n).reshape(n, n)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()
+    tris = np.concatenate([np.column_stack([a, b, c]), np.column_stack([a, c, d])])
+    src = tmp_path / "patch.vtu"
+    meshio.write(src, meshio.Mesh(pts, [("triangle", tris)]))
+    rep = tmp_path / "patch.json"
+    code = main(["reconstruct", str(src), "-o", str(tmp_path / "patch.step"), "--report", str(rep)])
+    assert code == 0
+    m = json.loads(rep.read_text())["model"]
+    assert m["solids"] == 0 and m["faces"] == 1 and m["valid"]
+    assert count(read_step(tmp_path / "patch.step"), "FACE") == 1
+
+
+def test_two_bodies_give_two_solids(tmp_path):
+    import meshio
+
+    from meshcad_vtk.io import read_fe
+
+    m = read_fe(os.path.join(DATA, "block_hole_ccx.frd"))
+    pts = np.concatenate([m.points, m.points + np.array([200.0, 0, 0])])
+    cells = []
+    for ctype, data in m.cells.items():
+        cells.append((ctype, np.concatenate([data, data + len(m.points)])))
+    src = tmp_path / "two.vtu"
+    meshio.write(src, meshio.Mesh(pts, cells))
+    rep = tmp_path / "two.json"
+    assert main(["reconstruct", str(src), "-o", str(tmp_path / "two.step"), "--report", str(rep)]) == 0
+    model = json.loads(rep.read_text())["model"]
+    assert model["solids"] == 2 and model["valid"]
+    assert count(read_step(tmp_path / "two.step"), "SOLID") == 2
