@@ -110,6 +110,7 @@ class Reconstruction:
     timings: dict = field(default_factory=dict)
     brep: object = None
     step: dict = None
+    chains: dict = None
 
     @property
     def failed(self):
@@ -173,7 +174,8 @@ class Reconstruction:
             raise MeshcadError("no face was fitted, so there is no B-rep to build.")
         uv = {f.id: f.surface.fit_report.uv[: len(f.face.points)] for f in ok}
         periodic = {f.id: bool(f.surface.periodic[0]) for f in ok}
-        plan = plan_edges([f.face for f in ok], uv, periodic)
+        plan = plan_edges([f.face for f in ok], uv, periodic, chains=self.chains,
+                          surfaces={f.id: f.surface for f in ok})
         brep = build_brep([(f.face, f.surface, uv[f.id]) for f in ok], plan,
                           precision=PRECISION * self.mesh.diagonal)
         for f in ok:
@@ -293,6 +295,8 @@ class Reconstruction:
         write_surface(path, pts, tris, point_data=data)
 
 
+#: Weight of the edge-curve samples in a face's fit, against 1 for mesh and inserted points.
+EDGE_WEIGHT = 100.0
 #: OCCT precision, relative to the model's bounding-box diagonal.
 PRECISION = 1e-7
 
@@ -357,8 +361,11 @@ def _check_options(insertion, normals, degree, tolerance, control_points):
 
 
 def fit_face(face, *, insertion="walton", level="centroid", normals="jet", degree=3,
-             tolerance=None, control_points=None):
+             tolerance=None, control_points=None, constraints=None):
     """Insert points on one face and fit its surface; never raises for a bad face.
+
+    ``constraints`` (s, 3): points on the face's edge curves, fitted with weight
+    :data:`EDGE_WEIGHT` so that the surface meets its B-rep edges.
 
     Returns
     -------
@@ -376,8 +383,12 @@ def fit_face(face, *, insertion="walton", level="centroid", normals="jet", degre
         fr.insert_seconds = time.perf_counter() - t0
         # Loop moves the nodes, so its points no longer sit on the triangles' corners.
         tri = None if insertion == "loop" else face.triangles
+        weights = None
+        if constraints is not None and len(constraints):
+            weights = np.concatenate([np.ones(len(pts)), np.full(len(constraints), EDGE_WEIGHT)])
+            pts = np.concatenate([pts, constraints])
         surf = fit_surface(pts, degree=degree, size=control_points, tolerance=tolerance,
-                           triangles=tri)
+                           triangles=tri, weights=weights)
         rep = surf.fit_report
         uv = None if insertion == "loop" else rep.uv[: len(face.points)]
         fr.deviation = deviation(surf, face.points, face.triangles, uv=uv)
@@ -390,7 +401,7 @@ def fit_face(face, *, insertion="walton", level="centroid", normals="jet", degre
     return fr
 
 
-def _fit_all(faces, kw, jobs, progress):
+def _fit_all(faces, kw, jobs, progress, constraints):
     """fit_face over all faces, in ``jobs`` processes. Results are in face order and do
     not depend on ``jobs``: each face's fit is deterministic and independent."""
     n = max(len(faces), 1)
@@ -399,7 +410,7 @@ def _fit_all(faces, kw, jobs, progress):
         for i, face in enumerate(faces):
             if progress is not None:
                 progress(i / n, f"face {face.id}")
-            out.append(fit_face(face, **kw))
+            out.append(fit_face(face, constraints=constraints[i], **kw))
         return out
     import concurrent.futures as cf
     import functools
@@ -411,7 +422,8 @@ def _fit_all(faces, kw, jobs, progress):
     # Largest faces first, so the last one to finish is small.
     order = sorted(range(len(faces)), key=lambda i: -len(faces[i].triangles))
     with cf.ProcessPoolExecutor(max_workers=min(jobs, len(faces)), mp_context=ctx) as pool:
-        futs = {pool.submit(functools.partial(fit_face, **kw), faces[i]): i for i in order}
+        futs = {pool.submit(functools.partial(fit_face, constraints=constraints[i], **kw), faces[i]): i
+                for i in order}
         for done, fut in enumerate(cf.as_completed(futs), 1):
             i = futs[fut]
             out[i] = fut.result()
@@ -423,7 +435,8 @@ def _fit_all(faces, kw, jobs, progress):
 
 def reconstruct_mesh(mesh, *, face_array=None, feature_angle=DEFAULT_FEATURE_ANGLE,
                      insertion="walton", level="centroid", normals="jet", degree=3,
-                     tolerance=None, control_points=None, progress=None, timings=None, jobs=1):
+                     tolerance=None, control_points=None, progress=None, timings=None, jobs=1,
+                     constrain_edges=True):
     """Faces and fitted surfaces of an :class:`FEMesh` (see :func:`reconstruct`)."""
     if not isinstance(jobs, (int, np.integer)) or jobs < 1:
         raise InputError(f"jobs must be a positive integer, got {jobs!r}.")
@@ -434,13 +447,23 @@ def reconstruct_mesh(mesh, *, face_array=None, feature_angle=DEFAULT_FEATURE_ANG
     timings["faces"] = time.perf_counter() - t0
     kw = dict(insertion=insertion, level=level, normals=normals, degree=int(degree),
               tolerance=tolerance, control_points=control_points)
-    results = _fit_all(faces, kw, jobs, progress)
+    chains = None
+    constraints = [None] * len(faces)
+    if constrain_edges:
+        from .core.edges import curve_samples, edge_chains
+
+        t1 = time.perf_counter()
+        chains = edge_chains(faces)
+        constraints = [curve_samples(f, chains) for f in faces]
+        timings["edges"] = time.perf_counter() - t1
+    results = _fit_all(faces, kw, jobs, progress, constraints)
     timings["insertion"] = sum(r.insert_seconds for r in results)
     timings["fit"] = sum(r.seconds - r.insert_seconds for r in results)
     options = {"face_array": face_array, "feature_angle": feature_angle, "insertion": insertion,
                "level": level, "normals": normals, "degree": int(degree),
                "tolerance": tolerance, "control_points": control_points}
-    return Reconstruction(mesh=mesh, faces=results, options=options, timings=timings)
+    return Reconstruction(mesh=mesh, faces=results, options=options, timings=timings,
+                          chains=chains)
 
 
 def reconstruct(path, *, displacement=None, scale=1.0, step=None, face_array=None,

@@ -18,15 +18,14 @@ from meshcad_vtk.pipeline import reconstruct  # noqa: E402
 HERE = os.path.dirname(__file__)
 DATA = os.path.join(HERE, "..", "sample_data")
 
-# (file, CAD faces). Edge tolerances below 1e-4 of the diagonal hold on the ones marked
-# True; the coarse ones miss it (see the README's "Known limits").
+# (file, CAD faces of the part the mesh came from).
 SAMPLES = [
-    ("l_bracket_tet4.msh", 14, False),
-    ("l_bracket_tet10.msh", 14, True),
-    ("pipe_bend_tet4.msh", 13, False),
-    ("pipe_bend_tet10.msh", 13, False),
-    ("block_hole_ccx.frd", 7, True),
-    ("exact_block_tet10.msh", 8, None),
+    ("l_bracket_tet4.msh", 14),
+    ("l_bracket_tet10.msh", 14),
+    ("pipe_bend_tet4.msh", 13),
+    ("pipe_bend_tet10.msh", 13),
+    ("block_hole_ccx.frd", 7),
+    ("exact_block_tet4.msh", 8),
 ]
 
 
@@ -34,7 +33,7 @@ SAMPLES = [
 def built(tmp_path_factory):
     out = {}
     folder = tmp_path_factory.mktemp("step")
-    for name, _, _ in SAMPLES:
+    for name, _ in SAMPLES:
         rec = reconstruct(os.path.join(DATA, name))
         rec.build_brep()
         path = folder / (os.path.splitext(name)[0] + ".step")
@@ -43,8 +42,8 @@ def built(tmp_path_factory):
     return out
 
 
-@pytest.mark.parametrize("name,n_faces,tight", SAMPLES)
-def test_sample_is_one_valid_closed_solid(built, name, n_faces, tight):
+@pytest.mark.parametrize("name,n_faces", SAMPLES)
+def test_sample_is_one_valid_closed_solid(built, name, n_faces):
     rec, path = built[name]
     m = rec.report()["model"]
     assert m["valid"] is True, m["problems"]
@@ -55,10 +54,8 @@ def test_sample_is_one_valid_closed_solid(built, name, n_faces, tight):
     # The file as OCCT reads it back.
     shape = read_step(path)
     assert count(shape, "SOLID") == 1 and count(shape, "FACE") == n_faces
-    if tight:
-        assert m["max_edge_tolerance"] <= 1e-4 * rec.mesh.diagonal
-    else:
-        assert m["max_edge_tolerance"] > 0
+    # A tight B-rep: measured on the file as read back (import healing included).
+    assert 0 < m["max_edge_tolerance"] <= 1e-4 * rec.mesh.diagonal
 
 
 def test_step_faces_carry_fe_names_and_header(built):
@@ -146,3 +143,43 @@ def test_two_bodies_give_two_solids(tmp_path):
     model = json.loads(rep.read_text())["model"]
     assert model["solids"] == 2 and model["valid"]
     assert count(read_step(tmp_path / "two.step"), "SOLID") == 2
+
+
+@pytest.mark.parametrize("mesh_file", ["exact_block_tet4.msh", "exact_block_tet10.msh"])
+def test_step_surface_is_close_to_the_exact_deformed_faces(tmp_path, mesh_file):
+    """Issue 3: against an exactly known deformation, the STEP faces (read back, trimmed,
+    triangulated by OCCT inside their trims) are within MRMS 2e-4 and max 2e-3 of the
+    diagonal of the exact deformed CAD faces."""
+    import sys
+
+    from OCP.BRep import BRep_Tool
+
+    from meshcad_vtk.cad.step import read_step_faces, triangulate_face
+
+    sys.path.insert(0, HERE)
+    from test_exact import ExactError, exact_error, load_exact
+
+    manifest = json.load(open(os.path.join(DATA, "manifest.json")))
+    part = next(p for p in manifest["exact"]["parts"]
+                if any(r["file"] == mesh_file for r in p["meshes"]))
+    exact = load_exact(part)
+    rec = reconstruct(os.path.join(DATA, mesh_file))
+    rec.write_step(tmp_path / "exact.step")
+    _, faces = read_step_faces(tmp_path / "exact.step")
+    by_name = {(fr.name or f"face_{fr.id}"): fr for fr in rec.faces}
+    assert sorted(n for n, _ in faces) == sorted(by_name)
+    diag = rec.mesh.diagonal
+    total = ExactError(0, 0, 0, 0, 0, 0)
+    for name, face in faces:
+        fr = by_name[name]
+        # The file's surface is ours: the projector may use our point inversion.
+        g = BRep_Tool.Surface_s(face)
+        u, v = np.meshgrid(np.linspace(0.05, 0.95, 5), np.linspace(0.05, 0.95, 5))
+        ours = fr.surface.evaluate(u.ravel(), v.ravel())
+        theirs = np.array([[g.Value(a, b).X(), g.Value(a, b).Y(), g.Value(a, b).Z()]
+                           for a, b in zip(u.ravel(), v.ravel())])
+        assert np.abs(ours - theirs).max() < 1e-9 * diag
+        p, t = triangulate_face(face, deflection=1e-4 * diag)
+        total = total + exact_error(p, t, lambda q: fr.surface.project(q)[2], *exact[fr.id])
+    assert total.mrms <= 2e-4 * diag
+    assert total.max_dist <= 2e-3 * diag

@@ -189,3 +189,83 @@ def write_step(shape, path, *, names=None, schema="ap214", units="mm", source=""
             raise KernelError(f"{path}: wrote {n_faces} faces but OCCT reads back {got}.")
         tol = edge_tolerances(back)
     return {"faces": got, "max_edge_tolerance": tol}
+
+
+def read_step_faces(path):
+    """The faces of a STEP file with their names, as OCCT's XCAF reader gives them.
+
+    Returns
+    -------
+    shape : TopoDS_Shape
+    faces : list of (str, TopoDS_Face)
+        Name ("" when the file gives none) and face, in the file's order.
+    """
+    from OCP.IFSelect import IFSelect_RetDone
+    from OCP.Interface import Interface_Static
+    from OCP.STEPCAFControl import STEPCAFControl_Reader
+    from OCP.TCollection import TCollection_ExtendedString
+    from OCP.TDataStd import TDataStd_Name
+    from OCP.TDF import TDF_LabelSequence
+    from OCP.TDocStd import TDocStd_Document
+    from OCP.TopAbs import TopAbs_FACE
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+    from OCP.XCAFDoc import XCAFDoc_DocumentTool
+
+    reader = STEPCAFControl_Reader()
+    Interface_Static.SetIVal_s("read.stepcaf.subshapes.name", 1)
+    reader.SetNameMode(True)
+    if reader.ReadFile(os.fspath(path)) != IFSelect_RetDone:
+        raise KernelError(f"{path}: OCCT could not read the STEP file.")
+    doc = TDocStd_Document(TCollection_ExtendedString("MDTV-XCAF"))
+    if not reader.Transfer(doc):
+        raise KernelError(f"{path}: the STEP file holds no shape OCCT can transfer.")
+    tool = XCAFDoc_DocumentTool.ShapeTool_s(doc.Main())
+    roots = TDF_LabelSequence()
+    tool.GetFreeShapes(roots)
+    if roots.Length() == 0:
+        raise KernelError(f"{path}: no shape in the STEP file.")
+    root = roots.Value(1)
+    shape = tool.GetShape_s(root)
+    names = {}
+    subs = TDF_LabelSequence()
+    tool.GetSubShapes_s(root, subs)
+    for i in range(1, subs.Length() + 1):
+        lab = subs.Value(i)
+        attr = TDataStd_Name()
+        if lab.FindAttribute(TDataStd_Name.GetID_s(), attr):
+            names[tool.GetShape_s(lab)] = attr.Get().ToExtString()
+    faces = []
+    exp = TopExp_Explorer(shape, TopAbs_FACE)
+    while exp.More():
+        f = TopoDS.Face_s(exp.Current())
+        name = next((n for s, n in names.items() if s.IsSame(f)), "")
+        faces.append((name, f))
+        exp.Next()
+    return shape, faces
+
+
+def triangulate_face(face, *, deflection):
+    """A triangulation of a trimmed face (BRepMesh): points on the surface inside the trim.
+
+    Returns
+    -------
+    points : (p, 3) float
+    triangles : (t, 3) int
+    """
+    import numpy as np
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepMesh import BRepMesh_IncrementalMesh
+    from OCP.TopLoc import TopLoc_Location
+
+    BRepMesh_IncrementalMesh(face, float(deflection), False, 0.1, False)
+    loc = TopLoc_Location()
+    tri = BRep_Tool.Triangulation_s(face, loc)
+    if tri is None:
+        raise KernelError("BRepMesh produced no triangulation for the face.")
+    trsf = loc.Transformation()
+    pts = np.array([[p.X(), p.Y(), p.Z()] for p in
+                    (tri.Node(i).Transformed(trsf) for i in range(1, tri.NbNodes() + 1))])
+    tris = np.array([tri.Triangle(i).Get() for i in range(1, tri.NbTriangles() + 1)],
+                    dtype=np.int64) - 1
+    return pts, tris

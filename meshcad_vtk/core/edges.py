@@ -19,7 +19,8 @@ import numpy as np
 from ..errors import InputError
 from .curves import chord_parameters, fit_edge_curve
 
-__all__ = ["Chain", "Piece", "FaceLoops", "EdgePlan", "plan_edges"]
+__all__ = ["Chain", "Piece", "FaceLoops", "EdgePlan", "edge_chains", "curve_samples",
+           "plan_edges"]
 
 #: Candidate seam positions tried per periodic face (the one crossing fewest loop
 #: segments, farthest from a node, wins).
@@ -171,7 +172,86 @@ def _choose_seam(us_loops, wraps):
     return float(best[1])
 
 
-def plan_edges(faces, uv, periodic, *, degree=3, tolerance=None):
+def edge_chains(faces, *, degree=3, tolerance=None):
+    """One curve per distinct shared chain of the faces (method.md step 5).
+
+    Parameters
+    ----------
+    faces : sequence of Face
+    degree : int
+    tolerance : float, optional
+        Approximation tolerance for dense chains (default: the curves module's).
+
+    Returns
+    -------
+    dict[tuple, Chain]
+        Keyed by the chain's boundary point indices, as both faces hold them.
+    """
+    gpts = {}
+    for f in faces:
+        for i, p in zip(f.vertex_index.tolist(), f.points):
+            gpts[i] = p
+    keys = []
+    for f in faces:
+        for cl in f.neighbours.values():
+            for c in cl:
+                keys.append(tuple(int(x) for x in c))
+    chains = {}
+    for key in dict.fromkeys(keys):
+        pts = np.array([gpts[i] for i in key])
+        curve = fit_edge_curve(pts, degree=degree, tolerance=tolerance)
+        chains[key] = Chain(key=key, points=pts, closed=key[0] == key[-1], curve=curve,
+                            params=chord_parameters(pts))
+    return chains
+
+
+def curve_samples(face, chains, *, per_segment=3):
+    """Points on the curves of a face's edges: at every node and ``per_segment`` between.
+
+    The surface fit weights them heavily, so that the face meets the curves its B-rep
+    edges are built on (issue 3: constrain the fit to the shared boundary curves).
+
+    Returns
+    -------
+    (s, 3) float
+    """
+    out = []
+    frac = np.arange(per_segment + 1) / (per_segment + 1)
+    for cl in face.neighbours.values():
+        for c in cl:
+            ch = chains[tuple(int(x) for x in c)]
+            p = ch.params
+            t = (p[:-1, None] + np.diff(p)[:, None] * frac[None, :]).ravel()
+            if not ch.closed:
+                t = np.append(t, p[-1])
+            out.append(ch.curve.evaluate(np.mod(t, 1.0) if ch.closed else t))
+    return np.concatenate(out) if out else np.zeros((0, 3))
+
+
+def _seam_crossing(chain, surface, seam, ta, tb, t_guess, levels=3, samples=9):
+    """Curve parameter in [ta, tb] whose foot point on the surface has u = seam.
+
+    Linear interpolation of the nodes' u is off by the curvature of u(t) along the
+    segment; that error would become a gap between the seam and the loop vertex. Each
+    level samples the bracket, projects (vectorised), and narrows to the sign change.
+    """
+    lo, hi = min(ta, tb), max(ta, tb)
+    for _ in range(levels):
+        t = np.linspace(lo, hi, samples)
+        pts = chain.curve.evaluate(np.mod(t, 1.0) if chain.closed else t)
+        u, _, _ = surface.project(pts)
+        g = (u - seam + 0.5) % 1.0 - 0.5
+        change = np.flatnonzero(np.sign(g[1:]) != np.sign(g[:-1]))
+        if not len(change):
+            return t_guess
+        i = change[np.argmin(np.abs(t[change] - t_guess))]
+        lo, hi = t[i], t[i + 1]
+        ga, gb = g[i], g[i + 1]
+        t_guess = lo + (hi - lo) * ga / (ga - gb) if ga != gb else 0.5 * (lo + hi)
+    return float(t_guess)
+
+
+def plan_edges(faces, uv, periodic, *, degree=3, tolerance=None, chains=None, surfaces=None):
     """Curves, vertices and ordered loop pieces for a set of faces.
 
     Parameters
@@ -187,30 +267,21 @@ def plan_edges(faces, uv, periodic, *, degree=3, tolerance=None):
         Curve degree.
     tolerance : float, optional
         Curve approximation tolerance for dense chains (default: curves module's).
+    chains : dict, optional
+        From :func:`edge_chains` (the curves the faces were fitted to); fitted here when
+        not given.
+    surfaces : dict[int, BSplineSurface], optional
+        The fitted surfaces: seam crossings are then found on them, not interpolated.
 
     Returns
     -------
     EdgePlan
     """
-    gpts = {}
-    for f in faces:
-        for i, p in zip(f.vertex_index.tolist(), f.points):
-            gpts[i] = p
-    keys = []
-    for f in faces:
-        for cl in f.neighbours.values():
-            for c in cl:
-                keys.append(tuple(int(x) for x in c))
-    chains = {}
-    for key in dict.fromkeys(keys):
-        pts = np.array([gpts[i] for i in key])
-        closed = key[0] == key[-1]
-        try:
-            curve = fit_edge_curve(pts, degree=degree, tolerance=tolerance)
-        except InputError:
-            raise
-        chains[key] = Chain(key=key, points=pts, closed=closed, curve=curve,
-                            params=chord_parameters(pts))
+    if chains is None:
+        chains = edge_chains(faces, degree=degree, tolerance=tolerance)
+    else:
+        for ch in chains.values():
+            ch.splits = []
     # Loop order of chains per face; seams and their crossings on periodic faces.
     orders, seams = {}, {}
     for f in faces:
@@ -246,6 +317,8 @@ def plan_edges(faces, uv, periodic, *, degree=3, tolerance=None):
                 ch = chains[key]
                 nxt = node - 1 if rev else node + 1
                 t = ch.params[node] + lam * (ch.params[nxt] - ch.params[node])
+                if surfaces is not None and f.id in surfaces:
+                    t = _seam_crossing(ch, surfaces[f.id], seam, ch.params[node], ch.params[nxt], t)
                 ch.splits.append(float(t))
                 seams[f.id][1].add(plan_key(ch, t))
     # Pieces per loop, in loop order; periodic loops start at their seam vertex.
@@ -267,6 +340,8 @@ def plan_edges(faces, uv, periodic, *, degree=3, tolerance=None):
                     if plan_key(chains[pc.chain], t0) in own:
                         seq = seq[s:] + seq[:s]
                         break
+                else:
+                    raise RuntimeError(f"face {f.id}: no seam vertex on a loop around the tube")
             out.append(seq)
             wraps.append(w)
         plan.faces[f.id] = FaceLoops(loops=out, wraps=wraps, seam=seam)

@@ -93,8 +93,9 @@ class FitReport:
 class _Problem:
     """One net size: knots, smoothing, sparsity, and the solves on it."""
 
-    def __init__(self, points, net, degree, periodic_u, smoothing):
+    def __init__(self, points, net, degree, periodic_u, smoothing, weights=None):
         self.points = points
+        self.w = weights
         self.net = net
         self.degree = degree
         self.periodic_u = periodic_u
@@ -131,14 +132,14 @@ class _Problem:
         w = sm.weights(rows.coverage())
         ltl = np.bincount(pat.smooth_pos, sm.pv * (w * w)[sm.prow], minlength=len(pat.keys))
         tr_l = max(float(ltl[pat.diag].sum()), 1e-300)
-        lam = self.smoothing * rows.trace() / tr_l
+        lam = self.smoothing * rows.trace(self.w) / tr_l
         return lam * ltl
 
     def least_squares(self, rows):
         """Linear least squares for fixed parameters (eq. 39): 3 right-hand sides, one
         factorisation."""
-        m = self.pattern.matrix(self._gram(rows) + self._reg(rows), self.dense_lsq)
-        rhs = rows.rmatvec(self.points)
+        m = self.pattern.matrix(self._gram(rows, self.w) + self._reg(rows), self.dense_lsq)
+        rhs = rows.rmatvec(self.points if self.w is None else self.points * self.w[:, None])
         return spd_solve(m, rhs, "least-squares"), self.knots
 
     def surface(self, c, knots=None):
@@ -170,6 +171,8 @@ class _Problem:
                 w = dirs[:, i] * dirs[:, j]
                 if i == j:
                     w = w + beta
+                if self.w is not None:
+                    w = w * self.w
                 g = self._gram(rows, w)
                 if i == j:
                     g += reg
@@ -180,7 +183,10 @@ class _Problem:
         # Gradient of the residual energy plus smoothing, at the current c (A c = foot).
         r = foot - self.points  # (q, 3)
         rn = np.einsum("qc,qc->q", dirs, r)
-        g = rows.rmatvec(dirs * rn[:, None] + beta * r) + pat.matrix(reg, False) @ c
+        res = dirs * rn[:, None] + beta * r
+        if self.w is not None:
+            res = res * self.w[:, None]
+        g = rows.rmatvec(res) + pat.matrix(reg, False) @ c
         return data3, g.ravel(), scale
 
     def lm_solve(self, system, c, mu_rel):
@@ -384,7 +390,8 @@ def _lm_stage(prob, points, state, tolerance, iterations):
     rejected step keeps the foot points, so its normal system is reused.
     """
     st = state
-    cost = float(np.sum(st["d"] ** 2))
+    w = prob.w if prob.w is not None else 1.0
+    cost = float(np.sum(w * st["d"] ** 2))
     mu_rel = LM_DAMPING
     its = 0
     system = None
@@ -399,7 +406,7 @@ def _lm_stage(prob, points, state, tolerance, iterations):
             system = prob.lm_system(st["rows"], dirs, st["c"], st["foot"])
         c_new = prob.lm_solve(system, st["c"], mu_rel)
         new = _state(prob, c_new, points, st["uv"], st["basis"])
-        cost_new = float(np.sum(new["d"] ** 2))
+        cost_new = float(np.sum(w * new["d"] ** 2))
         if cost_new < cost:
             gain = (cost - cost_new) / max(cost, 1e-300)
             st, cost, system = new, cost_new, None
@@ -414,7 +421,7 @@ def _lm_stage(prob, points, state, tolerance, iterations):
 
 
 def fit_surface(points, *, degree=3, size=None, tolerance=None, triangles=None,
-                parametrization=None, lm_iterations=8, smoothing=SMOOTHING):
+                parametrization=None, lm_iterations=8, smoothing=SMOOTHING, weights=None):
     """Fit a B-spline surface to points.
 
     Parameters
@@ -439,6 +446,10 @@ def fit_surface(points, *, degree=3, size=None, tolerance=None, triangles=None,
         parameter correction only).
     smoothing : float, optional
         Thin-plate weight relative to the data term.
+    weights : (n,) float, optional
+        Positive weight of each point in the least-squares and LM sums (default 1). The
+        B-rep gives its shared edge curves' samples a large weight, so the surface meets
+        the curves its edges are built on (a tight B-rep, not wide OCCT tolerances).
 
     Returns
     -------
@@ -448,6 +459,10 @@ def fit_surface(points, *, degree=3, size=None, tolerance=None, triangles=None,
     """
     t0 = time.perf_counter()
     p, degree, size, tolerance, triangles = _validate(points, degree, size, tolerance, triangles)
+    if weights is not None:
+        weights = np.asarray(weights, dtype=float)
+        if weights.shape != (len(p),) or not np.all(np.isfinite(weights)) or np.any(weights <= 0):
+            raise InputError(f"weights must be {len(p)} positive finite numbers, one per point.")
     diag = float(np.linalg.norm(p.max(0) - p.min(0)))
     if diag == 0:
         raise InputError("All points coincide: there is no surface to fit.")
@@ -464,36 +479,39 @@ def fit_surface(points, *, degree=3, size=None, tolerance=None, triangles=None,
         return surf
     periodic_u = bool(base.periodic_u)
     uv0 = base.uv
+    # Heavier points (edge-curve constraints) sit on the border only: they do not raise
+    # the cap on the net, which is what the face's own points can determine.
+    n_cap = len(p) if weights is None else int(np.count_nonzero(weights <= 1.0)) or len(p)
     history = []
-    net = size if size is not None else _cap(_start_net(len(p), base.aspect, degree, periodic_u), len(p), degree)
+    net = size if size is not None else _cap(_start_net(n_cap, base.aspect, degree, periodic_u), n_cap, degree)
     target = TOLERANCE_MARGIN * tolerance
     best = None
     total_its = 0
     explore = None
     if size is None and len(p) > EXPLORE_SAMPLE:
         pick = np.sort(np.random.default_rng(0).choice(len(p), EXPLORE_SAMPLE, replace=False))
-        explore = (p[pick], uv0[pick])
+        explore = (p[pick], uv0[pick], None if weights is None else weights[pick])
     rounds = 0
     for rounds in range(1, MAX_GROWTH_ROUNDS + 1):
-        grown = _cap((int(np.ceil(net[0] * 1.25)), int(np.ceil(net[1] * 1.25))), len(p), degree)
+        grown = _cap((int(np.ceil(net[0] * 1.25)), int(np.ceil(net[1] * 1.25))), n_cap, degree)
         at_cap = grown[0] <= net[0] and grown[1] <= net[1]
         if explore is not None and not at_cap and net[0] * net[1] <= EXPLORE_SAMPLE // 8:
             # A net whose least squares misses twice the target on a subsample is not the
             # answer (the full data would not even try LM on it): grow from the sample's
             # error, as below. Only the first net: after it the growth rule is close.
-            ps, uvs = explore
-            st = _least_squares_stage(_Problem(ps, net, degree, periodic_u, smoothing), ps, uvs)
+            ps, uvs, ws = explore
+            st = _least_squares_stage(_Problem(ps, net, degree, periodic_u, smoothing, ws), ps, uvs)
             if st["d"].max() > 2.0 * target:
                 history.append({"net": tuple(net), "lsq_max": float(st["d"].max()),
                                 "lsq_rms": float(np.sqrt(np.mean(st["d"] ** 2))),
                                 "sample": len(ps)})
                 ratio = (st["d"].max() / target) ** (1.0 / (max(degree) + 1))
                 ratio = float(np.clip(1.05 * ratio, 1.2, 2.5))
-                net = _cap((int(np.ceil(net[0] * ratio)), int(np.ceil(net[1] * ratio))), len(p), degree)
+                net = _cap((int(np.ceil(net[0] * ratio)), int(np.ceil(net[1] * ratio))), n_cap, degree)
                 explore = None
                 continue
         explore = None
-        prob = _Problem(p, net, degree, periodic_u, smoothing)
+        prob = _Problem(p, net, degree, periodic_u, smoothing, weights)
         st = _least_squares_stage(prob, p, uv0)
         entry = {"net": tuple(net), "lsq_max": float(st["d"].max()),
                  "lsq_rms": float(np.sqrt(np.mean(st["d"] ** 2)))}
@@ -519,7 +537,7 @@ def fit_surface(points, *, degree=3, size=None, tolerance=None, triangles=None,
         # Grow by the error's h^(k+1) rate (B-spline approximation order), with a floor.
         ratio = (st["d"].max() / target) ** (1.0 / (max(degree) + 1))
         ratio = float(np.clip(1.05 * ratio, 1.2, 2.5))
-        net = _cap((int(np.ceil(net[0] * ratio)), int(np.ceil(net[1] * ratio))), len(p), degree)
+        net = _cap((int(np.ceil(net[0] * ratio)), int(np.ceil(net[1] * ratio))), n_cap, degree)
     surf, uv, d, net = best
     met = bool(d.max() <= tolerance)
     status, reason = "ok", ""
@@ -529,8 +547,8 @@ def fit_surface(points, *, degree=3, size=None, tolerance=None, triangles=None,
                   f"by {d.max() / tolerance:.3g}x at net {net[0]}x{net[1]}")
         if size is None:
             if at_cap:
-                reason += (f" (growth stopped at the cap: {len(p)} points allow at most "
-                           f"{max(len(p) // 2, (ku + 1) * (kv + 1))} control points, and 64 per direction)")
+                reason += (f" (growth stopped at the cap: {n_cap} points allow at most "
+                           f"{max(n_cap // 2, (ku + 1) * (kv + 1))} control points, and 64 per direction)")
             else:
                 reason += f" (growth stopped after {rounds} rounds)"
     surf.fit_report = FitReport(

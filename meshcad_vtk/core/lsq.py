@@ -149,9 +149,11 @@ class Rows:
         """Column sums of A: how much data each control point sees, (n,)."""
         return np.bincount(self.cols.ravel(), self.vals.ravel(), minlength=self.n)
 
-    def trace(self):
-        """trace(A^T A)."""
-        return float(np.einsum("qk,qk->", self.vals, self.vals))
+    def trace(self, w=None):
+        """trace(A^T diag(w) A) (w None: unweighted)."""
+        if w is None:
+            return float(np.einsum("qk,qk->", self.vals, self.vals))
+        return float(np.einsum("q,qk,qk->", w, self.vals, self.vals))
 
     def diagonal(self):
         """diag(A^T A), (n,)."""
