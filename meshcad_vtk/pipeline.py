@@ -216,19 +216,15 @@ class Reconstruction:
         self.timings["step"] = time.perf_counter() - t0
         return self.step
 
-    def write_vtm(self, path, *, samples=4):
-        """Write the sampled faces as a VTK multiblock (.vtm): one .vtu block per face,
-        named ``face_<id>``, with point arrays ``deviation`` and ``face_id``, in a folder
-        beside the .vtm named after it."""
-        from .io.write import write_multiblock
-
+    def face_blocks(self, *, samples=4):
+        """Per fitted face: (name, points, triangles, point arrays, face record), the
+        sampled surface over its trimmed domain."""
         pts, tris, data = self.sampled(samples=samples)
         blocks = []
         for fr in self.faces:
             if not fr.ok:
                 continue
-            keep_p = data["face_id"] == fr.id
-            idx = np.flatnonzero(keep_p)
+            idx = np.flatnonzero(data["face_id"] == fr.id)
             if len(idx) == 0:
                 continue
             remap = np.full(len(pts), -1, dtype=np.int64)
@@ -236,7 +232,43 @@ class Reconstruction:
             t = remap[tris]
             t = t[(t >= 0).all(axis=1)]
             blocks.append((f"face_{fr.id}", pts[idx], t,
-                           {"deviation": data["deviation"][idx], "face_id": data["face_id"][idx]}))
+                           {"deviation": data["deviation"][idx], "face_id": data["face_id"][idx]},
+                           fr))
+        return blocks
+
+    def to_vtk(self, *, samples=4):
+        """The fitted faces as a ``vtkMultiBlockDataSet``: one ``vtkPolyData`` block per
+        face, named ``face_<id>``, with point arrays ``deviation`` and ``face_id`` and the
+        face's status, reason and figures as field data."""
+        from .vtk.convert import multiblock, polydata
+
+        out = []
+        for name, p, t, arrays, fr in self.face_blocks(samples=samples):
+            d = fr.as_dict()
+            meta = {k: d[k] for k in ("status", "reason", "mean_dist", "mrms", "max_dist")
+                    if d[k] is not None}
+            out.append((name, polydata(p, t, point_data=arrays, field_data=meta)))
+        return multiblock(out)
+
+    def to_cadquery(self):
+        """The B-rep as a cadquery shape (``cadquery.Shape.cast``), for users who carry on
+        in cadquery; builds the B-rep first if needed. Needs cadquery installed (outside
+        ParaView: its OCP build links its own VTK)."""
+        try:
+            import cadquery
+        except ImportError as exc:
+            raise MeshcadError(f"to_cadquery needs cadquery: pip install cadquery ({exc}).") from None
+        if self.brep is None:
+            self.build_brep()
+        return cadquery.Shape.cast(self.brep.shape)
+
+    def write_vtm(self, path, *, samples=4):
+        """Write the sampled faces as a VTK multiblock (.vtm): one .vtu block per face,
+        named ``face_<id>``, with point arrays ``deviation`` and ``face_id``, in a folder
+        beside the .vtm named after it."""
+        from .io.write import write_multiblock
+
+        blocks = [b[:4] for b in self.face_blocks(samples=samples)]
         write_multiblock(path, blocks)
 
     def write_report(self, path):

@@ -183,3 +183,46 @@ def test_step_surface_is_close_to_the_exact_deformed_faces(tmp_path, mesh_file):
         total = total + exact_error(p, t, lambda q: fr.surface.project(q)[2], *exact[fr.id])
     assert total.mrms <= 2e-4 * diag
     assert total.max_dist <= 2e-3 * diag
+
+
+def test_to_cadquery_casts_the_brep(monkeypatch):
+    """cadquery is optional (its OCP links VTK); the adapter hands it our OCCT shape."""
+    import sys
+    import types
+
+    seen = {}
+    fake = types.ModuleType("cadquery")
+    fake.Shape = types.SimpleNamespace(cast=lambda s: seen.setdefault("shape", s))
+    monkeypatch.setitem(sys.modules, "cadquery", fake)
+    rec = reconstruct(os.path.join(DATA, "block_hole_ccx.frd"))
+    shape = rec.to_cadquery()
+    assert shape is rec.brep.shape and count(shape, "SOLID") == 1
+    monkeypatch.setitem(sys.modules, "cadquery", None)
+    from meshcad_vtk.errors import MeshcadError
+
+    with pytest.raises(MeshcadError, match="pip install cadquery"):
+        rec.to_cadquery()
+
+
+def test_a_face_the_kernel_cannot_build_is_reported_and_the_rest_written(tmp_path, monkeypatch):
+    import meshcad_vtk.cad.brep as brep_mod
+    from meshcad_vtk.errors import KernelError
+
+    real = brep_mod._make_face
+
+    def flaky(b, face, *args):
+        if face.id == 3:
+            raise KernelError("simulated kernel failure")
+        return real(b, face, *args)
+
+    monkeypatch.setattr(brep_mod, "_make_face", flaky)
+    rep = tmp_path / "r.json"
+    step = tmp_path / "o.step"
+    code = main(["reconstruct", os.path.join(DATA, "block_hole_ccx.frd"), "-o", str(step),
+                 "--report", str(rep)])
+    assert code == 3
+    r = json.loads(rep.read_text())
+    bad = [f for f in r["faces"] if f["status"] == "failed"]
+    assert [f["id"] for f in bad] == [3] and "simulated kernel failure" in bad[0]["reason"]
+    assert r["model"]["solids"] == 0 and r["model"]["shells"] == 1 and r["model"]["faces"] == 6
+    assert count(read_step(step), "FACE") == 6

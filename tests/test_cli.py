@@ -94,10 +94,11 @@ def bad_file(tmp_path, kind):
     return p
 
 
+@pytest.mark.parametrize("ext", [".vtu", ".step"])
 @pytest.mark.parametrize("kind", ["empty", "garbage", "truncated", "nan", "nocells", "missing"])
-def test_bad_input_files_exit_2_with_one_line(kind, tmp_path, capsys):
+def test_bad_input_files_exit_2_with_one_line(kind, ext, tmp_path, capsys):
     src = bad_file(tmp_path, kind)
-    out = tmp_path / "out.vtu"
+    out = tmp_path / f"out{ext}"
     code, _, err = run(["reconstruct", src, "-o", out], capsys)
     assert code == 2
     lines = err.strip().splitlines()
@@ -113,11 +114,14 @@ def test_bad_input_files_exit_2_with_one_line(kind, tmp_path, capsys):
     (["--scale", "nan"], "scale"),
     (["--tolerance", "-1"], "tolerance"),
 ])
-def test_bad_options_exit_2(opts, needle, box_vtu, tmp_path, capsys):
-    out = tmp_path / "out.vtu"
-    code, _, err = run(["reconstruct", box_vtu, "-o", out, *opts], capsys)
+@pytest.mark.parametrize("ext", [".vtu", ".step"])
+def test_bad_options_exit_2(opts, needle, ext, box_vtu, tmp_path, capsys):
+    out = tmp_path / f"out{ext}"
+    report = tmp_path / "r.json"
+    code, _, err = run(["reconstruct", box_vtu, "-o", out, "--report", report, *opts], capsys)
     assert code == 2 and needle in err and "Traceback" not in err
-    assert not out.exists()
+    assert len(err.strip().splitlines()) == 1
+    assert not out.exists() and not report.exists()
 
 
 def test_unwritable_outputs_exit_2(box_vtu, tmp_path, capsys):

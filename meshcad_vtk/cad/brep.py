@@ -142,6 +142,7 @@ class _Builder:
         self.vertices = {}
         self.curves = {}
         self.edges = {}
+        self.shift = {}
 
     def vertex(self, key, point):
         v = self.vertices.get(key)
@@ -175,6 +176,12 @@ class _Builder:
             raise KernelError(f"edge of chain {piece.chain[0]}..{piece.chain[-1]} piece "
                               f"{piece.index}: BRepBuilderAPI_MakeEdge failed (error {mk.Error()}).")
         e = self.edges[k] = mk.Edge()
+        # OCCT moves a periodic curve's range into the curve's first period: the pcurve
+        # must use the same parameters, so keep the whole-period shift.
+        from OCP.BRep import BRep_Tool
+
+        first, _ = BRep_Tool.Range_s(e)
+        self.shift[k] = float(np.round(first - t0))
         return e
 
     def oriented(self, piece):
@@ -401,8 +408,8 @@ def _make_face(b, face, surface, uv, floops):
                 edges.append(TopoDS.Edge_s(seam_edge.Reversed()))
             else:
                 pc, t, q = item
-                spline = make_interp_spline(t, q, k=3)
                 e = b.edge(pc)
+                spline = make_interp_spline(t + b.shift[(pc.chain, pc.index)], q, k=3)
                 b.bb.UpdateEdge(e, _to_occ_curve2d(spline), gsurf, loc, b.precision)
                 edges.append(b.oriented(pc))
         wires.append(b.wire(edges))

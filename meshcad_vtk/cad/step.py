@@ -16,6 +16,15 @@ SCHEMAS = {"ap214": "AP214IS", "ap242": "AP242DIS"}
 UNITS = {"mm": "MM", "m": "M", "in": "INCH"}
 
 
+def quiet_occt():
+    """Keep OCCT's STEP translator from printing progress to stdout (failures still
+    reach us through the statuses we check)."""
+    from OCP.Message import Message, Message_Gravity
+
+    for printer in Message.DefaultMessenger_s().Printers():
+        printer.SetTraceLevel(Message_Gravity.Message_Fail)
+
+
 def make_face(surface, *, tolerance=1e-7):
     """An untrimmed ``TopoDS_Face`` on a fitted surface (its whole parameter domain)."""
     from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace
@@ -45,6 +54,7 @@ def read_step(path):
     from OCP.IFSelect import IFSelect_RetDone
     from OCP.STEPControl import STEPControl_Reader
 
+    quiet_occt()
     reader = STEPControl_Reader()
     status = reader.ReadFile(os.fspath(path))
     if status != IFSelect_RetDone:
@@ -152,6 +162,7 @@ def write_step(shape, path, *, names=None, schema="ap214", units="mm", source=""
         raise InputError(f"schema={schema!r} is unknown; choose one of {', '.join(SCHEMAS)}.")
     if units not in UNITS:
         raise InputError(f"units={units!r} is unknown; choose one of {', '.join(UNITS)}.")
+    quiet_occt()
     n_faces = count(shape, "FACE")
     doc = TDocStd_Document(TCollection_ExtendedString("MDTV-XCAF"))
     tool = XCAFDoc_DocumentTool.ShapeTool_s(doc.Main())
@@ -212,6 +223,7 @@ def read_step_faces(path):
     from OCP.TopoDS import TopoDS
     from OCP.XCAFDoc import XCAFDoc_DocumentTool
 
+    quiet_occt()
     reader = STEPCAFControl_Reader()
     Interface_Static.SetIVal_s("read.stepcaf.subshapes.name", 1)
     reader.SetNameMode(True)
