@@ -5,6 +5,7 @@ The public API::
     read_fe(path, *, displacement=None, scale=1.0, step=None) -> FEMesh
     faces_from_mesh(mesh, *, face_array=None, feature_angle=30.0, curvature_split=True) -> list[Face]
     fit_surface(points, *, degree=3, size=None, tolerance=None, triangles=None) -> BSplineSurface
+    reconstruct(path, **options) -> Reconstruction   # .build_brep() .write_step(path) .to_vtk()
 
 ``read_fe`` needs meshio and is imported on first use, so the numerical core
 (``meshcad_vtk.core``) loads with numpy and scipy alone.
@@ -30,7 +31,7 @@ __all__ = [
     "__version__", "BSplineSurface", "FitReport", "fit_surface", "FEMesh", "read_fe",
     "faces_from_mesh", "Face", "FieldError", "FitError", "InputError", "KernelError",
     "MeshcadError", "MeshcadWarning", "MeshReadError", "MeshTopologyError",
-    "ParametrizationError",
+    "ParametrizationError", "reconstruct", "Reconstruction",
 ]
 
 
@@ -39,6 +40,10 @@ def __getattr__(name):
         from .io import read_fe
 
         return read_fe
+    if name in ("reconstruct", "Reconstruction"):
+        from . import pipeline
+
+        return getattr(pipeline, name)
     if name in ("faces_from_mesh", "Face"):
         from .core import faces
 

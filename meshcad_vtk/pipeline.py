@@ -147,12 +147,12 @@ class Reconstruction:
         if b is None:
             return {"valid": None, "solids": None, "shells": None, "faces": len(self.faces),
                     "max_edge_tolerance": None, "max_edge_tolerance_rel": None,
-                    "volume": None, "mesh_volume": _mesh_volume(self.mesh)}
+                    "volume": None, "mesh_volume": _mesh_volume(self.faces)}
         tol = self.step["max_edge_tolerance"] if self.step else b.max_edge_tolerance
         return {"valid": b.valid, "solids": b.solids, "shells": b.shells, "faces": b.faces,
                 "max_edge_tolerance": tol,
                 "max_edge_tolerance_rel": tol / self.mesh.diagonal if self.mesh.diagonal else None,
-                "volume": b.volume, "mesh_volume": _mesh_volume(self.mesh),
+                "volume": b.volume, "mesh_volume": _mesh_volume(self.faces),
                 "problems": b.problems}
 
     def build_brep(self, *, progress=None):
@@ -327,24 +327,24 @@ class Reconstruction:
         write_surface(path, pts, tris, point_data=data)
 
 
+#: Each mesh triangle is split DEVIATION_SPLIT x DEVIATION_SPLIT for the deviation
+#: figures; faces of more than DENSE_FACE triangles (small triangles, and the cost grows
+#: with the square of the split) one less.
+DEVIATION_SPLIT = 3
+DENSE_FACE = 4000
 #: Weight of the edge-curve samples in a face's fit, against 1 for mesh and inserted points.
 EDGE_WEIGHT = 100.0
 #: OCCT precision, relative to the model's bounding-box diagonal.
 PRECISION = 1e-7
 
 
-def _mesh_volume(mesh):
-    """Volume enclosed by the mesh's boundary (divergence theorem), or None for shells."""
-    from .core.boundary import boundary_surface
-
-    try:
-        b = boundary_surface(mesh)
-    except MeshcadError:
-        return None
-    p, t = b.points, b.triangles
-    if not len(t):
-        return None
-    return float(np.einsum("ij,ij->i", p[t[:, 0]], np.cross(p[t[:, 1]], p[t[:, 2]])).sum() / 6.0)
+def _mesh_volume(faces):
+    """Volume enclosed by the faces' triangles (divergence theorem; outward triangles)."""
+    vol = 0.0
+    for fr in faces:
+        p, t = fr.face.points, fr.face.triangles
+        vol += float(np.einsum("ij,ij->i", p[t[:, 0]], np.cross(p[t[:, 1]], p[t[:, 2]])).sum())
+    return vol / 6.0
 
 
 def _lattice_triangles(n):
@@ -423,7 +423,8 @@ def fit_face(face, *, insertion="walton", level="centroid", normals="jet", degre
                            triangles=tri, weights=weights)
         rep = surf.fit_report
         uv = None if insertion == "loop" else rep.uv[: len(face.points)]
-        fr.deviation = deviation(surf, face.points, face.triangles, uv=uv)
+        split = DEVIATION_SPLIT if len(face.triangles) <= DENSE_FACE else DEVIATION_SPLIT - 1
+        fr.deviation = deviation(surf, face.points, face.triangles, uv=uv, samples=split)
         fr.surface = surf
         fr.status, fr.reason = rep.status, rep.reason
     except (MeshcadError, ValueError, RuntimeError, IndexError, np.linalg.LinAlgError) as exc:
@@ -431,6 +432,9 @@ def fit_face(face, *, insertion="walton", level="centroid", normals="jet", degre
         fr.status, fr.reason = "failed", f"{type(exc).__name__}: {exc}"
     fr.seconds = time.perf_counter() - t0
     return fr
+
+
+_BLAS_THREADS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 def _fit_all(faces, kw, jobs, progress, constraints):
@@ -453,9 +457,22 @@ def _fit_all(faces, kw, jobs, progress, constraints):
     out = [None] * len(faces)
     # Largest faces first, so the last one to finish is small.
     order = sorted(range(len(faces)), key=lambda i: -len(faces[i].triangles))
-    with cf.ProcessPoolExecutor(max_workers=min(jobs, len(faces)), mp_context=ctx) as pool:
+    # One BLAS thread per worker: N workers x N BLAS threads would oversubscribe the cores.
+    # The children read these at start-up (spawn copies the environment).
+    saved = {k: os.environ.get(k) for k in _BLAS_THREADS}
+    os.environ.update({k: "1" for k in _BLAS_THREADS})
+    try:
+        pool = cf.ProcessPoolExecutor(max_workers=min(jobs, len(faces)), mp_context=ctx)
+        # Workers start on the first submissions: keep the environment until then.
         futs = {pool.submit(functools.partial(fit_face, constraints=constraints[i], **kw), faces[i]): i
                 for i in order}
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    with pool:
         for done, fut in enumerate(cf.as_completed(futs), 1):
             i = futs[fut]
             out[i] = fut.result()
@@ -485,7 +502,7 @@ def reconstruct_mesh(mesh, *, face_array=None, feature_angle=DEFAULT_FEATURE_ANG
         from .core.edges import curve_samples, edge_chains
 
         t1 = time.perf_counter()
-        chains = edge_chains(faces)
+        chains = edge_chains(faces, tolerance=tolerance)
         constraints = [curve_samples(f, chains) for f in faces]
         timings["edges"] = time.perf_counter() - t1
     results = _fit_all(faces, kw, jobs, progress, constraints)

@@ -226,3 +226,9 @@ def test_a_face_the_kernel_cannot_build_is_reported_and_the_rest_written(tmp_pat
     assert [f["id"] for f in bad] == [3] and "simulated kernel failure" in bad[0]["reason"]
     assert r["model"]["solids"] == 0 and r["model"]["shells"] == 1 and r["model"]["faces"] == 6
     assert count(read_step(step), "FACE") == 6
+
+
+def test_top_level_reconstruct():
+    import meshcad_vtk
+
+    assert meshcad_vtk.reconstruct is reconstruct

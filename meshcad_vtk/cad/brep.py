@@ -319,6 +319,9 @@ def _make_face(b, face, surface, uv, floops):
 
     from ..core.geometry import unwrap_periodic
 
+    if not floops.loops:
+        raise KernelError("the face has no border (a closed surface such as a sphere); "
+                          "split it with a face tag.")
     gsurf = to_occ_surface(surface)
     periodic = bool(surface.periodic[0])
     sense = _orientation_in_uv(face, uv, periodic)

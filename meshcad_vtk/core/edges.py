@@ -172,6 +172,12 @@ def _choose_seam(us_loops, wraps):
     return float(best[1])
 
 
+#: An edge curve's approximation tolerance, as a share of the fit tolerance of the faces
+#: it bounds: the faces are fitted to it with a large weight, so its own error must stay
+#: well inside theirs.
+CURVE_SHARE = 0.1
+
+
 def edge_chains(faces, *, degree=3, tolerance=None):
     """One curve per distinct shared chain of the faces (method.md step 5).
 
@@ -180,26 +186,34 @@ def edge_chains(faces, *, degree=3, tolerance=None):
     faces : sequence of Face
     degree : int
     tolerance : float, optional
-        Approximation tolerance for dense chains (default: the curves module's).
+        The faces' absolute fit tolerance; default 1e-4 of each face's bounding-box
+        diagonal (as :func:`~meshcad_vtk.core.fit.fit_surface`). Dense chains are
+        approximated to :data:`CURVE_SHARE` of the smallest tolerance of their faces.
 
     Returns
     -------
     dict[tuple, Chain]
         Keyed by the chain's boundary point indices, as both faces hold them.
     """
+    from .fit import DEFAULT_RELATIVE_TOLERANCE
+
     gpts = {}
+    face_tol = {}
     for f in faces:
         for i, p in zip(f.vertex_index.tolist(), f.points):
             gpts[i] = p
-    keys = []
+        diag = float(np.linalg.norm(f.points.max(0) - f.points.min(0)))
+        face_tol[f.id] = tolerance if tolerance is not None else DEFAULT_RELATIVE_TOLERANCE * diag
+    chain_tol = {}
     for f in faces:
         for cl in f.neighbours.values():
             for c in cl:
-                keys.append(tuple(int(x) for x in c))
+                key = tuple(int(x) for x in c)
+                chain_tol[key] = min(chain_tol.get(key, np.inf), face_tol[f.id])
     chains = {}
-    for key in dict.fromkeys(keys):
+    for key, tol in chain_tol.items():
         pts = np.array([gpts[i] for i in key])
-        curve = fit_edge_curve(pts, degree=degree, tolerance=tolerance)
+        curve = fit_edge_curve(pts, degree=degree, tolerance=CURVE_SHARE * tol if tol > 0 else None)
         chains[key] = Chain(key=key, points=pts, closed=key[0] == key[-1], curve=curve,
                             params=chord_parameters(pts))
     return chains

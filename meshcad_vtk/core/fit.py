@@ -23,6 +23,10 @@ DEFAULT_RELATIVE_TOLERANCE = 1e-4
 TOLERANCE_MARGIN = 0.5
 #: Net sizes tried at most while growing to the tolerance.
 MAX_GROWTH_ROUNDS = 12
+#: Growth stops after this many nets in a row that do not lower the best max error
+#: below STALL_GAIN times itself.
+STALL_ROUNDS = 2
+STALL_GAIN = 0.9
 #: Most control points per direction.
 MAX_CONTROL_POINTS = 64
 #: Thin-plate weight relative to the data term (scale-free: both are quadratic in length).
@@ -492,6 +496,7 @@ def fit_surface(points, *, degree=3, size=None, tolerance=None, triangles=None,
         pick = np.sort(np.random.default_rng(0).choice(len(p), EXPLORE_SAMPLE, replace=False))
         explore = (p[pick], uv0[pick], None if weights is None else weights[pick])
     rounds = 0
+    stalls, stalled = 0, False
     for rounds in range(1, MAX_GROWTH_ROUNDS + 1):
         grown = _cap((int(np.ceil(net[0] * 1.25)), int(np.ceil(net[1] * 1.25))), n_cap, degree)
         at_cap = grown[0] <= net[0] and grown[1] <= net[1]
@@ -530,9 +535,16 @@ def fit_surface(points, *, degree=3, size=None, tolerance=None, triangles=None,
                 st = lm
             final = final or st["d"].max() <= target
         history.append(entry)
+        prev_best = np.inf if best is None else float(best[2].max())
         if best is None or st["d"].max() < best[2].max():
             best = (st["surf"], st["uv"], st["d"], net)
         if final:
+            break
+        # Stagnation: when larger nets stop lowering the error (a floor set by the data:
+        # noise, facets, inconsistent constraints), more growth only costs time.
+        stalls = stalls + 1 if st["d"].max() > STALL_GAIN * prev_best else 0
+        if stalls >= STALL_ROUNDS:
+            stalled = True
             break
         # Grow by the error's h^(k+1) rate (B-spline approximation order), with a floor.
         ratio = (st["d"].max() / target) ** (1.0 / (max(degree) + 1))
@@ -546,7 +558,10 @@ def fit_surface(points, *, degree=3, size=None, tolerance=None, triangles=None,
         reason = (f"max deviation {d.max():.4g} exceeds tolerance {tolerance:.4g} "
                   f"by {d.max() / tolerance:.3g}x at net {net[0]}x{net[1]}")
         if size is None:
-            if at_cap:
+            if stalled:
+                reason += (f" (growth stopped: {STALL_ROUNDS} larger nets did not lower the "
+                           f"error by {100 * (1 - STALL_GAIN):.0f}%)")
+            elif at_cap:
                 reason += (f" (growth stopped at the cap: {n_cap} points allow at most "
                            f"{max(n_cap // 2, (ku + 1) * (kv + 1))} control points, and 64 per direction)")
             else:

@@ -83,6 +83,26 @@ def lattice(n):
     return np.column_stack([1 - a.sum(1), a[:, 0], a[:, 1]])
 
 
+def _edge_lattice(triangles, tuv, n):
+    """(u, v) of every mesh vertex and of n - 1 points inside every edge, each once.
+
+    ``tuv`` (m, 3, 2) is per-triangle (unwrapped across a periodic seam); an edge takes
+    its first triangle's corners.
+    """
+    a = triangles.ravel()
+    b = triangles[:, [1, 2, 0]].ravel()
+    ua = tuv.reshape(-1, 2)
+    ub = tuv[:, [1, 2, 0]].reshape(-1, 2)
+    key = np.minimum(a, b) * (int(triangles.max()) + 1) + np.maximum(a, b)
+    _, first = np.unique(key, return_index=True)
+    _, vfirst = np.unique(a, return_index=True)
+    out = [ua[vfirst]]
+    if n > 1:
+        f = (np.arange(1, n) / n)[None, :, None]
+        out.append((ua[first][:, None] * (1 - f) + ub[first][:, None] * f).reshape(-1, 2))
+    return np.concatenate(out)
+
+
 def surface_distance(surface, points, *, uv=None):
     """Distance of each point to the surface by point inversion. (n,) float."""
     points = np.asarray(points, dtype=float)
@@ -154,8 +174,11 @@ def deviation(surface, points, triangles, *, uv=None, samples=3, diagonal=None):
     w_s = np.repeat(duv_area / len(rule), len(rule)) * np.linalg.norm(np.cross(su, sv), axis=1)
     mesh = TriangleMesh(points, triangles)
     d_s, *_ = mesh.closest(s_pts)
-    # The surface along the face's border, for the max: the lattice on each edge.
-    e_uv = np.einsum("rk,mkc->mrc", lattice(samples), tuv).reshape(-1, 2)
+    # The surface along the triangles' edges, for the max: the vertices and each edge's
+    # inner lattice points, once per edge (not once per triangle).
+    e_uv = _edge_lattice(triangles, tuv, samples)
+    if periodic_u:
+        e_uv[:, 0] = np.mod(e_uv[:, 0], 1.0)
     d_e, *_ = mesh.closest(surface.evaluate(e_uv[:, 0], e_uv[:, 1]))
     tot_s = max(w_s.sum(), 1e-300)
     rms_to_mesh = float(np.sqrt(np.sum(w_s * d_s ** 2) / tot_s))
