@@ -80,7 +80,9 @@ def build_parser():
     t.add_argument("--tolerance", type=float,
                    help="absolute fit tolerance (default 1e-4 of each face's diagonal)")
     t.add_argument("--control-points", type=int, help="fixed control points per direction")
-    r.add_argument("--samples", type=_positive_int, default=4, help="samples per mesh triangle edge in the output")
+    r.add_argument("--samples", type=_positive_int, default=None,
+                   help="splits per mesh triangle edge in the sampled faces (default 4, "
+                        "fewer on faces of more than 2500 triangles)")
     return p
 
 

@@ -216,7 +216,7 @@ class Reconstruction:
         self.timings["step"] = time.perf_counter() - t0
         return self.step
 
-    def face_blocks(self, *, samples=4):
+    def face_blocks(self, *, samples=None):
         """Per fitted face: (name, points, triangles, point arrays, face record), the
         sampled surface over its trimmed domain."""
         pts, tris, data = self.sampled(samples=samples)
@@ -236,7 +236,7 @@ class Reconstruction:
                            fr))
         return blocks
 
-    def to_vtk(self, *, samples=4):
+    def to_vtk(self, *, samples=None):
         """The fitted faces as a ``vtkMultiBlockDataSet``: one ``vtkPolyData`` block per
         face, named ``face_<id>``, with point arrays ``deviation`` and ``face_id`` and the
         face's status, reason and figures as field data."""
@@ -262,7 +262,7 @@ class Reconstruction:
             self.build_brep()
         return cadquery.Shape.cast(self.brep.shape)
 
-    def write_vtm(self, path, *, samples=4):
+    def write_vtm(self, path, *, samples=None):
         """Write the sampled faces as a VTK multiblock (.vtm): one .vtu block per face,
         named ``face_<id>``, with point arrays ``deviation`` and ``face_id``, in a folder
         beside the .vtm named after it."""
@@ -277,11 +277,12 @@ class Reconstruction:
 
         atomic_write_text(path, json.dumps(self.report(), indent=2, default=_json_default))
 
-    def sampled(self, *, samples=4):
+    def sampled(self, *, samples=None):
         """The fitted faces sampled over their trimmed domains, for viewing.
 
         Each face's mesh triangles are mapped to (u, v), split ``samples x samples``, and
-        the surface is evaluated at the lattice points.
+        the surface is evaluated at the lattice points. Default: 4 on faces of up to 2500
+        triangles, fewer on denser faces (about 40,000 sub-triangles per face, at least 1).
 
         Returns
         -------
@@ -291,16 +292,16 @@ class Reconstruction:
         """
         from .core.geometry import TriangleMesh
 
-        if not isinstance(samples, (int, np.integer)) or samples < 1:
+        if samples is not None and (not isinstance(samples, (int, np.integer)) or samples < 1):
             raise InputError(f"samples must be a positive integer, got {samples!r}.")
         pts, tris, dev, fid = [], [], [], []
         base = 0
-        lat = lattice(samples)
-        sub = _lattice_triangles(samples)
         for fr in self.faces:
             if not fr.ok:
                 continue
             f, s = fr.face, fr.surface
+            n = samples if samples is not None else _view_split(len(f.triangles))
+            lat, sub = lattice(n), _lattice_triangles(n)
             uv = s.fit_report.uv[: len(f.points)]
             tuv = unwrap_periodic(uv[f.triangles], s.periodic[0])
             q = np.einsum("rk,mkc->mrc", lat, tuv).reshape(-1, 2)
@@ -319,7 +320,7 @@ class Reconstruction:
         return (np.concatenate(pts), np.concatenate(tris),
                 {"deviation": np.concatenate(dev), "face_id": np.concatenate(fid)})
 
-    def write_vtk(self, path, *, samples=4):
+    def write_vtk(self, path, *, samples=None):
         """Write the sampled faces (point arrays ``deviation``, ``face_id``) as .vtu/.vtk."""
         from .io.write import write_surface
 
@@ -345,6 +346,11 @@ def _mesh_volume(faces):
         p, t = fr.face.points, fr.face.triangles
         vol += float(np.einsum("ij,ij->i", p[t[:, 0]], np.cross(p[t[:, 1]], p[t[:, 2]])).sum())
     return vol / 6.0
+
+
+def _view_split(m):
+    """Default split of a face's m triangles for viewing (see :meth:`Reconstruction.sampled`)."""
+    return int(np.clip(np.floor(np.sqrt(40000.0 / max(m, 1))), 1, 4))
 
 
 def _lattice_triangles(n):

@@ -310,6 +310,7 @@ def _make_face(b, face, surface, uv, floops):
     """One trimmed face with its pcurves; raises KernelError with the reason."""
     from scipy.interpolate import make_interp_spline
 
+    from OCP.BRep import BRep_Tool
     from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace
     from OCP.ShapeFix import ShapeFix_Edge
     from OCP.TopAbs import TopAbs_EDGE
@@ -428,6 +429,9 @@ def _make_face(b, face, surface, uv, floops):
     exp = TopExp_Explorer(occ_face, TopAbs_EDGE)
     while exp.More():
         fix_edge.FixSameParameter(TopoDS.Edge_s(exp.Current()), occ_face, b.precision)
+        if not BRep_Tool.SameParameter_s(TopoDS.Edge_s(exp.Current())):
+            raise KernelError("ShapeFix_Edge::FixSameParameter could not make an edge "
+                              "same-parameter on this face.")
         exp.Next()
     # Outward: the surface normal against the mesh's triangle normals.
     p, t = face.points, face.triangles
