@@ -180,10 +180,24 @@ def unique_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if len(rows) == 0:
         empty = np.zeros(0, dtype=np.int64)
         return empty, empty, empty
-    order = np.lexsort(rows.T[::-1])
-    srt = rows[order]
-    new = np.ones(len(rows), dtype=bool)
-    new[1:] = np.any(srt[1:] != srt[:-1], axis=1)
+    lo = int(rows.min())
+    span = int(rows.max()) - lo + 1
+    bits = max(span - 1, 1).bit_length()
+    if rows.ndim == 2 and bits * rows.shape[1] <= 63:
+        # Pack each row into one int64 (order-preserving), and sort that: several times
+        # faster than a lexsort over the columns on millions of facets.
+        key = np.zeros(len(rows), dtype=np.int64)
+        for j in range(rows.shape[1]):
+            key = (key << bits) | (rows[:, j].astype(np.int64) - lo)
+        order = np.argsort(key, kind="stable")
+        sk = key[order]
+        new = np.ones(len(rows), dtype=bool)
+        new[1:] = sk[1:] != sk[:-1]
+    else:
+        order = np.lexsort(rows.T[::-1])
+        srt = rows[order]
+        new = np.ones(len(rows), dtype=bool)
+        new[1:] = np.any(srt[1:] != srt[:-1], axis=1)
     group_sorted = np.cumsum(new) - 1
     inverse = np.empty(len(rows), dtype=np.int64)
     inverse[order] = group_sorted
