@@ -83,7 +83,36 @@ def build_parser():
     r.add_argument("--samples", type=_positive_int, default=None,
                    help="splits per mesh triangle edge in the sampled faces (default 4, "
                         "fewer on faces of more than 2500 triangles)")
+    s = sub.add_parser("paraview-setup",
+                       help="install meshcad for ParaView's own Python (plugin, env.sh)")
+    s.add_argument("--prefix", required=True,
+                   help="folder to install into; then: source PREFIX/env.sh")
+    s.add_argument("--pvpython", default="pvpython",
+                   help="ParaView's pvpython, asked for its Python (default: on PATH)")
+    s.add_argument("--python",
+                   help="interpreter of ParaView's Python version that runs pip "
+                        "(default /usr/bin/pythonX.Y)")
+    s.add_argument("--no-system-packages", action="store_true",
+                   help="install meshio and rich into PREFIX even when ParaView's "
+                        "Python has them (its numpy, scipy, h5py, netCDF4 are always kept)")
+    s.add_argument("--no-check", action="store_true",
+                   help="skip loading the plugin in pvpython at the end")
     return p
+
+
+def _paraview_setup(args):
+    from .pvsetup import paraview_setup
+
+    try:
+        res = paraview_setup(args.prefix, pvpython=args.pvpython, python=args.python,
+                             system_packages=not args.no_system_packages,
+                             check=not args.no_check, log=print)
+    except MeshcadError as exc:
+        print(f"meshcad: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    print(f"done: source {res.env_sh}, then pvpython/pvbatch/paraview load the plugin "
+          f"{res.plugin}")
+    return EXIT_OK
 
 
 def _summary(rec, out):
@@ -113,6 +142,8 @@ def main(argv=None):
     if args.command is None:
         parser.print_help(sys.stderr)
         return EXIT_INPUT
+    if args.command == "paraview-setup":
+        return _paraview_setup(args)
     from .pipeline import reconstruct
 
     written = []

@@ -398,6 +398,22 @@ def _check_options(insertion, normals, degree, tolerance, control_points):
                 f"got {control_points!r}.")
 
 
+def face_points(face, *, insertion="walton", level="centroid", normals="jet"):
+    """A face's nodes and the points inserted on it, as :func:`fit_face` fits them.
+
+    Returns
+    -------
+    points : (n + q, 3) float
+        Nodes first (moved by Loop for ``insertion="loop"``), then the inserted points.
+    inserted : (n + q,) bool
+    """
+    nrm = None
+    if insertion == "walton" and normals == "jet":
+        nrm = quadric_normals(face.points, face.triangles)
+    return insert_points(face.points, face.triangles, method=insertion, level=level,
+                         normals=nrm)
+
+
 def fit_face(face, *, insertion="walton", level="centroid", normals="jet", degree=3,
              tolerance=None, control_points=None, constraints=None):
     """Insert points on one face and fit its surface; never raises for a bad face.
@@ -412,11 +428,7 @@ def fit_face(face, *, insertion="walton", level="centroid", normals="jet", degre
     t0 = time.perf_counter()
     fr = FaceResult(id=face.id, name=face.name, face=face, points=len(face.points))
     try:
-        nrm = None
-        if insertion == "walton" and normals == "jet":
-            nrm = quadric_normals(face.points, face.triangles)
-        pts, ins = insert_points(face.points, face.triangles, method=insertion, level=level,
-                                 normals=nrm)
+        pts, ins = face_points(face, insertion=insertion, level=level, normals=normals)
         fr.inserted = int(ins.sum())
         fr.insert_seconds = time.perf_counter() - t0
         # Loop moves the nodes, so its points no longer sit on the triangles' corners.
@@ -493,32 +505,80 @@ def reconstruct_mesh(mesh, *, face_array=None, feature_angle=DEFAULT_FEATURE_ANG
                      tolerance=None, control_points=None, progress=None, timings=None, jobs=1,
                      constrain_edges=True):
     """Faces and fitted surfaces of an :class:`FEMesh` (see :func:`reconstruct`)."""
-    if not isinstance(jobs, (int, np.integer)) or jobs < 1:
-        raise InputError(f"jobs must be a positive integer, got {jobs!r}.")
+    _check_jobs(jobs)
     _check_options(insertion, normals, degree, tolerance, control_points)
     timings = {} if timings is None else timings
     t0 = time.perf_counter()
     faces = faces_from_mesh(mesh, face_array=face_array, feature_angle=feature_angle)
     timings["faces"] = time.perf_counter() - t0
+    return reconstruct_faces(faces, mesh, insertion=insertion, level=level, normals=normals,
+                             degree=degree, tolerance=tolerance, control_points=control_points,
+                             progress=progress, timings=timings, jobs=jobs,
+                             constrain_edges=constrain_edges,
+                             options={"face_array": face_array, "feature_angle": feature_angle})
+
+
+def reconstruct_faces(faces, mesh, *, insertion="walton", level="centroid", normals="jet",
+                      degree=3, tolerance=None, control_points=None, progress=None,
+                      timings=None, jobs=1, constrain_edges=True, options=None, chains=None):
+    """Fit every face of a partition: edge curves, then each face fitted to its own.
+
+    What :func:`reconstruct_mesh` does after finding the faces; for callers that hold
+    the faces already (the VTK filters rebuild them from a ``face_id`` polydata).
+
+    Parameters
+    ----------
+    faces : list of Face
+        From :func:`~meshcad_vtk.core.faces.build_faces`, all faces of the model (edge
+        curves are shared between neighbours).
+    mesh : FEMesh
+        The model the faces come from: its ``diagonal`` sets the B-rep precision, its
+        ``source``, ``displacement`` and ``scale`` go into the report and STEP header.
+    insertion, level, normals, degree, tolerance, control_points, progress, jobs
+        As in :func:`reconstruct`.
+    timings : dict, optional
+        Filled with the seconds per stage (edges, insertion, fit).
+    constrain_edges : bool
+        Fit faces to their shared edge curves (the B-rep needs it). Default True.
+    options : dict, optional
+        Extra entries put first in ``Reconstruction.options`` (face_array, feature_angle).
+    chains : dict, optional
+        Edge curves from :func:`~meshcad_vtk.core.edges.edge_chains` of the whole model,
+        when ``faces`` is only a share of its faces (one process's share): each face is
+        then fitted exactly as in the whole model. Default: computed from ``faces``.
+
+    Returns
+    -------
+    Reconstruction
+    """
+    _check_jobs(jobs)
+    _check_options(insertion, normals, degree, tolerance, control_points)
+    timings = {} if timings is None else timings
     kw = dict(insertion=insertion, level=level, normals=normals, degree=int(degree),
               tolerance=tolerance, control_points=control_points)
-    chains = None
     constraints = [None] * len(faces)
-    if constrain_edges:
+    if not constrain_edges:
+        chains = None
+    else:
         from .core.edges import curve_samples, edge_chains
 
         t1 = time.perf_counter()
-        chains = edge_chains(faces, tolerance=tolerance)
+        if chains is None:
+            chains = edge_chains(faces, tolerance=tolerance)
         constraints = [curve_samples(f, chains) for f in faces]
         timings["edges"] = time.perf_counter() - t1
     results = _fit_all(faces, kw, jobs, progress, constraints)
     timings["insertion"] = sum(r.insert_seconds for r in results)
     timings["fit"] = sum(r.seconds - r.insert_seconds for r in results)
-    options = {"face_array": face_array, "feature_angle": feature_angle, "insertion": insertion,
-               "level": level, "normals": normals, "degree": int(degree),
-               "tolerance": tolerance, "control_points": control_points}
+    options = {**(options or {}), "insertion": insertion, "level": level, "normals": normals,
+               "degree": int(degree), "tolerance": tolerance, "control_points": control_points}
     return Reconstruction(mesh=mesh, faces=results, options=options, timings=timings,
                           chains=chains)
+
+
+def _check_jobs(jobs):
+    if not isinstance(jobs, (int, np.integer)) or jobs < 1:
+        raise InputError(f"jobs must be a positive integer, got {jobs!r}.")
 
 
 def reconstruct(path, *, displacement=None, scale=1.0, step=None, face_array=None,

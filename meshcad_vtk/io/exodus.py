@@ -512,3 +512,38 @@ def _read(nc, path: Path, step) -> RawMesh:
 
     return RawMesh(points=points, blocks=blocks, point_data=point_data, cell_data=cell_data,
                    cell_sets=cell_sets, time=time)
+
+
+def exodus_times(path: Path) -> list:
+    """The ``time_whole`` value of each time step of an Exodus II file (None where it is
+    missing or not finite); an empty list for a file without time steps. Reads the
+    header and the time variable only.
+
+    Raises
+    ------
+    MeshReadError
+        Not a netCDF/Exodus II file, or netCDF4 missing.
+    """
+    try:
+        import netCDF4
+    except ImportError as exc:
+        raise MeshReadError(
+            f"{path}: reading Exodus II needs the 'netCDF4' package, which is not installed "
+            "(pip install netCDF4; Debian: apt install python3-netcdf4)"
+        ) from exc
+    try:
+        with netCDF4.Dataset(str(path), "r") as nc:
+            if nc.file_format.startswith("NETCDF3"):
+                _check_classic_length(path)
+            n_steps = _dim(nc, "time_step")
+            if n_steps == 0 or "time_whole" not in nc.variables:
+                return [None] * n_steps
+            t = _floats(nc.variables["time_whole"])[:n_steps]
+            return [float(x) if np.isfinite(x) else None for x in t]
+    except MeshcadError:
+        raise
+    except Exception as exc:  # noqa: BLE001 -- netCDF raises OSError, RuntimeError, ...
+        raise MeshReadError(
+            f"{path}: not a readable Exodus II file ({describe(exc)}); it is corrupt, "
+            "truncated or not netCDF"
+        ) from exc

@@ -70,6 +70,39 @@ def _blocks(lines):
     return out, True
 
 
+def _step_time(lines, i):
+    """The time on the ``100C`` line just above the result header at line i, or None."""
+    for back in range(i - 1, max(i - 4, -1), -1):
+        if lines[back].startswith("  100C"):
+            try:
+                return float(lines[back][12:24])
+            except ValueError:
+                return None
+    return None
+
+
+def _read_lines(path: Path):
+    try:
+        text = path.read_text(encoding="latin-1")
+    except OSError as exc:
+        raise MeshReadError(f"{path}: cannot read ({exc})") from exc
+    if "\x00" in text[:4096]:
+        raise MeshReadError(f"{path}: binary .frd is not supported; write ASCII results "
+                            "(CalculiX's default)")
+    return text.splitlines()
+
+
+def frd_times(path: Path) -> list:
+    """The time of each DISP step of a .frd file, in file order (None where a step's
+    ``100C`` line gives none). Reads the text only, not the mesh."""
+    lines = _read_lines(path)
+    blocks, complete = _blocks(lines)
+    if not complete:
+        raise MeshReadError(f"{path}: truncated .frd (a block has no closing -3 line)")
+    return [_step_time(lines, i) for kind, i, _ in blocks
+            if kind == "result" and lines[i][5:11].strip() == "DISP"]
+
+
 def read_frd(path: Path, step=None) -> tuple[RawMesh, int]:
     """Read a CalculiX .frd file.
 
@@ -84,14 +117,7 @@ def read_frd(path: Path, step=None) -> tuple[RawMesh, int]:
     -------
     RawMesh, and the number of DISP steps in the file.
     """
-    try:
-        text = path.read_text(encoding="latin-1")
-    except OSError as exc:
-        raise MeshReadError(f"{path}: cannot read ({exc})") from exc
-    if "\x00" in text[:4096]:
-        raise MeshReadError(f"{path}: binary .frd is not supported; write ASCII results "
-                            "(CalculiX's default)")
-    lines = text.splitlines()
+    lines = _read_lines(path)
     blocks, complete = _blocks(lines)
     if not complete:
         raise MeshReadError(f"{path}: truncated .frd (a block has no closing -3 line)")
@@ -140,15 +166,7 @@ def read_frd(path: Path, step=None) -> tuple[RawMesh, int]:
         if kind == "result" and lines[i][5:11].strip() == "DISP":
             values = _fixed([l for l in recs if l.startswith(" -1")], (3, 10, 12, 12, 12), path,
                             "DISP")
-            time = None
-            for back in range(i - 1, max(i - 4, -1), -1):
-                if lines[back].startswith("  100C"):
-                    try:
-                        time = float(lines[back][12:24])
-                    except ValueError:
-                        time = None
-                    break
-            disp.append((values, time))
+            disp.append((values, _step_time(lines, i)))
     point_data, time = {}, None
     if disp:
         s = len(disp) - 1 if step is None else step

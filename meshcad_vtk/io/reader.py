@@ -13,9 +13,9 @@ from . import _compact
 from ._fields import apply_displacement, check_scale, pick_displacement
 from ._meshio import FORMATS, read_meshio
 from .exodus import EXTENSIONS as EXODUS_EXTENSIONS
-from .exodus import read_exodus
-from .frd import read_frd
-from .xdmf import check_step, is_time_series, read_time_series, resolve_step
+from .exodus import exodus_times, read_exodus
+from .frd import frd_times, read_frd
+from .xdmf import check_step, is_time_series, read_time_series, resolve_step, time_series_times
 
 #: File extensions ``read_fe`` accepts: meshio's, and CalculiX and Exodus II results (our
 #: own readers).
@@ -81,6 +81,44 @@ def read_fe(path, *, displacement=None, scale=1.0, step=None) -> FEMesh:
         resolve_step(step, 1, path)
         raw = read_meshio(path)
     return _build(raw, path, displacement, scale)
+
+
+def time_steps(path) -> list:
+    """The time value of each step :func:`read_fe` can read from a file, cheaply (the
+    mesh is not read).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+
+    Returns
+    -------
+    list of float
+        One entry per step, in step order (``read_fe(path, step=k)`` reads entry k): the
+        file's time of the step (a .frd step's ``100C`` time, Exodus ``time_whole``, an
+        XDMF step's ``Time``), or the step index k where the file gives none. A file with
+        a single state (every meshio format but an XDMF time series, a .frd with at most
+        one DISP block, an Exodus file without time steps) gives one entry: its time if
+        it has one, else 0.0.
+
+    Raises
+    ------
+    MeshReadError
+        Missing, empty or unreadable file, or unknown extension.
+    """
+    path = _check_path(path)
+    ext = path.suffix.lower()
+    if ext == ".frd":
+        times = frd_times(path)
+    elif ext in EXODUS_EXTENSIONS:
+        times = exodus_times(path)
+    elif ext in (".xdmf", ".xmf") and is_time_series(path):
+        times = time_series_times(path)
+    else:
+        times = []
+    if not times:
+        return [0.0]
+    return [float(k) if t is None else float(t) for k, t in enumerate(times)]
 
 
 def _check_path(path) -> Path:

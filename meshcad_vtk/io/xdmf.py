@@ -90,3 +90,22 @@ def read_time_series(path: Path, step: int | None) -> RawMesh:
             "its HDF5 data is corrupt, truncated or missing"
         ) from exc
     return raw_from_cells(points, cells, point_data, cell_data, time=float(time))
+
+
+def time_series_times(path: Path) -> list:
+    """The ``Time`` value of each step of an XDMF time series, in step order (None where
+    a step has none). Parses the XML only; no HDF5 data is read."""
+    try:
+        reader = meshio.xdmf.TimeSeriesReader(str(path))
+        times = []
+        for grid in reader.collection:
+            t = [c.attrib.get("Value") for c in grid if c.tag == "Time"]
+            times.append(float(t[0]) if t and t[0] is not None else None)
+        return times
+    except MeshcadError:
+        raise
+    except Exception as exc:  # noqa: BLE001 -- meshio raises anything on a bad file
+        raise MeshReadError(
+            f"{path}: not a readable XDMF time series ({describe(exc)}); the file is "
+            "corrupt or truncated"
+        ) from exc

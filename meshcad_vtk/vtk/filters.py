@@ -1,0 +1,725 @@
+"""The meshcad job as VTK algorithms (``VTKPythonAlgorithmBase``), for plain VTK pipelines
+and for the ParaView plugin, which only decorates and forwards to them.
+
+    FEReader -> BoundaryFaces -> [WaltonRefine] / FitFaces -> STEPWriter
+
+Each filter is thin: it unpacks its input (:mod:`meshcad_vtk.vtk.convert`), calls the
+library (io, core, pipeline), and packs the result. Options are setters that validate
+(raising :class:`~meshcad_vtk.errors.InputError`) and call ``Modified()`` only when the
+value changes. Problems reach the user as VTK errors through ``vtkOutputWindow`` (ParaView's
+Output Messages) naming the file or the face and the reason; library warnings become VTK
+warnings. Long work reports ``UpdateProgress``. OCCT (``cad/``) is loaded by the writer
+only, when it writes.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import numbers
+import os
+import warnings
+
+import numpy as np
+from vtkmodules.util.vtkAlgorithm import VTKPythonAlgorithmBase
+from vtkmodules.vtkCommonCore import vtkCommand, vtkOutputWindow
+from vtkmodules.vtkCommonDataModel import (vtkDataObject, vtkDataSet, vtkMultiBlockDataSet,
+                                           vtkPolyData, vtkUnstructuredGrid)
+from vtkmodules.vtkCommonExecutionModel import vtkAlgorithm, vtkStreamingDemandDrivenPipeline
+
+from ..core.faces import DEFAULT_FEATURE_ANGLE
+from ..core.walton import INSERT_METHODS
+from ..errors import InputError, MeshcadError
+from . import convert
+
+__all__ = ["FEReader", "BoundaryFaces", "WaltonRefine", "FitFaces", "STEPWriter",
+           "STEP_EXTENSIONS", "SCHEMAS", "UNITS"]
+
+#: File extensions the STEP writer takes.
+STEP_EXTENSIONS = (".step", ".stp")
+#: STEP schemas and units (as cad.step; repeated here so that the setters need no OCCT).
+SCHEMAS = ("ap214", "ap242")
+UNITS = ("mm", "m", "in")
+_SDDP = vtkStreamingDemandDrivenPipeline
+# Message tag of the multiblock sent to rank 0 by STEPWriter under MPI.
+_GATHER_TAG = 48217
+
+
+class _Algorithm(VTKPythonAlgorithmBase):
+    """Shared machinery: change-aware setters, VTK errors and warnings, library calls."""
+
+    def _set(self, attr, value):
+        if getattr(self, attr) != value:
+            setattr(self, attr, value)
+            self.Modified()
+
+    def _message(self, text):
+        return f"{type(self).__name__}: {text}"
+
+    def _error(self, text):
+        """Report a VTK error (as vtkErrorMacro: to an ErrorEvent observer if there is
+        one, else to the output window, which ParaView shows in Output Messages)."""
+        msg = self._message(text)
+        if self.HasObserver(vtkCommand.ErrorEvent):
+            try:
+                self.InvokeEvent(vtkCommand.ErrorEvent, msg)
+                return
+            except TypeError:  # a VTK whose Python InvokeEvent takes no call data
+                pass
+        if vtkOutputWindow.GetGlobalWarningDisplay():
+            vtkOutputWindow.GetInstance().DisplayErrorText(f"ERROR: {msg}\n")
+
+    def _warning(self, text):
+        msg = self._message(text)
+        if self.HasObserver(vtkCommand.WarningEvent):
+            try:
+                self.InvokeEvent(vtkCommand.WarningEvent, msg)
+                return
+            except TypeError:
+                pass
+        if vtkOutputWindow.GetGlobalWarningDisplay():
+            vtkOutputWindow.GetInstance().DisplayWarningText(f"Warning: {msg}\n")
+
+    def _call(self, fn, *args, **kw):
+        """Run ``fn``; library warnings become VTK warnings. Returns (ok, value); a
+        MeshcadError becomes a VTK error (its message names the file/face and what to
+        do)."""
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", UserWarning)
+            try:
+                value = fn(*args, **kw)
+                ok = True
+            except MeshcadError as exc:
+                self._error(str(exc))
+                value, ok = None, False
+            except Exception as exc:  # noqa: BLE001 -- a bug must still reach the user
+                self._error(f"unexpected {type(exc).__name__}: {exc}")
+                value, ok = None, False
+        for w in caught:
+            self._warning(str(w.message))
+        return ok, value
+
+    def _progress(self, fraction, text=None):
+        if text:
+            self.SetProgressText(text)
+        self.UpdateProgress(float(min(max(fraction, 0.0), 1.0)))
+
+
+# --------------------------------------------------------------------------------------
+# Validation helpers (setters)
+# --------------------------------------------------------------------------------------
+def _check_str(value, what):
+    if not isinstance(value, str):
+        raise InputError(f"{what} must be a string, got {value!r}.")
+    return value
+
+
+def _check_real(value, what, *, lo=None, hi=None, lo_open=False, hi_open=False):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
+        raise InputError(f"{what} must be a finite number, got {value!r}.")
+    v = float(value)
+    if lo is not None and (v < lo or (lo_open and v == lo)):
+        raise InputError(f"{what} must be {'>' if lo_open else '>='} {lo}, got {value!r}.")
+    if hi is not None and (v > hi or (hi_open and v == hi)):
+        raise InputError(f"{what} must be {'<' if hi_open else '<='} {hi}, got {value!r}.")
+    return v
+
+
+def _check_int(value, what, *, lo=None, hi=None, allowed=()):
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise InputError(f"{what} must be an integer, got {value!r}.")
+    v = int(value)
+    if v in allowed:
+        return v
+    if (lo is not None and v < lo) or (hi is not None and v > hi):
+        extra = f" (or {', '.join(map(str, allowed))})" if allowed else ""
+        raise InputError(f"{what} must be from {lo} to {hi}{extra}, got {value!r}.")
+    return v
+
+
+def _check_choice(value, choices, what):
+    if value not in choices:
+        raise InputError(f"{what}={value!r} is unknown; choose one of {', '.join(choices)}.")
+    return value
+
+
+def _output(cls, out_info):
+    return cls.GetData(out_info, 0)
+
+
+# --------------------------------------------------------------------------------------
+# FEReader
+# --------------------------------------------------------------------------------------
+class FEReader(_Algorithm):
+    """FE result file -> ``vtkUnstructuredGrid`` (deformed), through
+    :func:`meshcad_vtk.io.read_fe`: .vtu/.vtk, .msh, .inp, .med, .xdmf (time series),
+    .frd, Exodus II.
+
+    Output: the deformed points; every volume and surface cell (VTK cell types); point
+    arrays (the fields, the displacement among them); cell arrays (gmsh:physical,
+    gmsh:geometrical, face_id, exodus:block_id, ...; cell sets as ``cell_set:NAME``
+    0/1 arrays), so that :class:`BoundaryFaces` finds the file's face tags
+    (:func:`convert.unstructured_grid`). A file with several steps reports them as
+    TIME_STEPS / TIME_RANGE; the step is picked from UPDATE_TIME_STEP (the last step
+    at or before the requested time), the last step without a time request.
+
+    Properties: FileName (str), Displacement (str, "" = auto-detect), Scale (float > 0).
+    """
+
+    def __init__(self):
+        super().__init__(nInputPorts=0, nOutputPorts=1, outputType="vtkUnstructuredGrid")
+        self._file_name = ""
+        self._displacement = ""
+        self._scale = 1.0
+        self._times = [0.0]
+        self._fields = None  # (path, mtime) -> point-field names
+
+    def SetFileName(self, name):
+        from ..io import SUPPORTED_EXTENSIONS
+
+        name = os.fspath(name) if isinstance(name, os.PathLike) else name
+        _check_str(name, "FileName")
+        ext = os.path.splitext(name)[1].lower()
+        if name and ext not in SUPPORTED_EXTENSIONS:
+            raise InputError(f"FileName {name!r}: unknown extension {ext or '(none)'!r}; "
+                             f"supported: {', '.join(SUPPORTED_EXTENSIONS)}.")
+        self._set("_file_name", name)
+
+    def GetFileName(self):
+        return self._file_name
+
+    def SetDisplacement(self, name):
+        self._set("_displacement", _check_str(name, "Displacement"))
+
+    def GetDisplacement(self):
+        return self._displacement
+
+    def SetScale(self, scale):
+        self._set("_scale", _check_real(scale, "Scale", lo=0.0, lo_open=True))
+
+    def GetScale(self):
+        return self._scale
+
+    def GetTimeSteps(self):
+        """The step times of the file (after the pipeline's information pass)."""
+        return list(self._times)
+
+    def GetPointFieldNames(self):
+        """Names of the file's 2- and 3-component point fields (displacement
+        candidates). Reads the file once per file version."""
+        from ..io import read_fe
+
+        if not self._file_name or not os.path.isfile(self._file_name):
+            return []
+        key = (self._file_name, os.path.getmtime(self._file_name))
+        if self._fields is None or self._fields[0] != key:
+            ok, mesh = self._call(_quiet_read, read_fe, self._file_name)
+            names = [] if not ok else sorted(
+                n for n, v in mesh.point_data.items()
+                if np.ndim(v) == 2 and np.shape(v)[1] in (2, 3))
+            self._fields = (key, names)
+        return list(self._fields[1])
+
+    def _check_file(self):
+        if not self._file_name:
+            self._error("no FileName set.")
+            return False
+        return True
+
+    def RequestInformation(self, request, in_info, out_info):
+        from ..io import time_steps
+
+        if not self._check_file():
+            return 0
+        ok, times = self._call(time_steps, self._file_name)
+        if not ok:
+            return 0
+        if len(times) > 1 and not np.all(np.diff(times) > 0):
+            self._warning(f"{self._file_name}: the step times {times} do not increase; the "
+                          "steps are numbered 0, 1, ... instead.")
+            times = [float(k) for k in range(len(times))]
+        self._times = times
+        info = out_info.GetInformationObject(0)
+        info.Remove(_SDDP.TIME_STEPS())
+        info.Remove(_SDDP.TIME_RANGE())
+        if len(times) > 1:
+            info.Set(_SDDP.TIME_STEPS(), times, len(times))
+            info.Set(_SDDP.TIME_RANGE(), [times[0], times[-1]], 2)
+        # Every piece gets the whole mesh (FitFaces splits the faces across processes).
+        info.Set(vtkAlgorithm.CAN_HANDLE_PIECE_REQUEST(), 1)
+        return 1
+
+    def _step(self, info):
+        times = self._times
+        if len(times) < 2:
+            return None
+        if not info.Has(_SDDP.UPDATE_TIME_STEP()):
+            return len(times) - 1
+        t = info.Get(_SDDP.UPDATE_TIME_STEP())
+        eps = 1e-12 * max(1.0, abs(times[-1] - times[0]))
+        return int(np.clip(np.searchsorted(times, t + eps, side="right") - 1, 0, len(times) - 1))
+
+    def RequestData(self, request, in_info, out_info):
+        from ..io import read_fe
+
+        if not self._check_file():
+            return 0
+        info = out_info.GetInformationObject(0)
+        k = self._step(info)
+        self._progress(0.0, "reading")
+        ok, mesh = self._call(read_fe, self._file_name, displacement=self._displacement or None,
+                              scale=self._scale, step=k)
+        if not ok:
+            return 0
+        self._progress(0.7, "converting")
+        out = _output(vtkUnstructuredGrid, out_info)
+        out.ShallowCopy(convert.unstructured_grid(mesh))
+        if k is not None:
+            out.GetInformation().Set(vtkDataObject.DATA_TIME_STEP(), self._times[k])
+        self._progress(1.0)
+        return 1
+
+
+def _quiet_read(read_fe, path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return read_fe(path)
+
+
+# --------------------------------------------------------------------------------------
+# BoundaryFaces
+# --------------------------------------------------------------------------------------
+class BoundaryFaces(_Algorithm):
+    """Volume or shell mesh (any ``vtkDataSet``) -> its boundary triangles with CAD face
+    ids (``vtkPolyData``), through :mod:`meshcad_vtk.core.faces`.
+
+    Faces from the mesh's tags (the cell array FaceArray, else gmsh:geometrical /
+    gmsh:physical / cell sets on the surface cells), else region growing with the
+    dihedral FeatureAngle and, with CurvatureSplit, a split where the curvature jumps.
+    The points are taken as they are (FEReader's output is deformed).
+
+    Output: cell array ``face_id``; point array ``boundary_index`` (index in the core
+    Boundary) and the input's point arrays; field data ``face_ids`` / ``face_names``
+    (see :func:`convert.boundary_polydata`).
+
+    Properties: FaceArray (str, "" = auto), FeatureAngle (degrees in (0, 180), default
+    30), CurvatureSplit (bool, default True).
+    """
+
+    def __init__(self):
+        super().__init__(nInputPorts=1, inputType="vtkDataSet", nOutputPorts=1,
+                         outputType="vtkPolyData")
+        self._face_array = ""
+        self._feature_angle = DEFAULT_FEATURE_ANGLE
+        self._curvature_split = True
+
+    def SetFaceArray(self, name):
+        self._set("_face_array", _check_str(name, "FaceArray"))
+
+    def GetFaceArray(self):
+        return self._face_array
+
+    def SetFeatureAngle(self, angle):
+        self._set("_feature_angle", _check_real(angle, "FeatureAngle", lo=0.0, hi=180.0,
+                                                lo_open=True, hi_open=True))
+
+    def GetFeatureAngle(self):
+        return self._feature_angle
+
+    def SetCurvatureSplit(self, flag):
+        if not isinstance(flag, (bool, np.bool_, numbers.Integral)) or int(flag) not in (0, 1):
+            raise InputError(f"CurvatureSplit must be True or False, got {flag!r}.")
+        self._set("_curvature_split", bool(flag))
+
+    def GetCurvatureSplit(self):
+        return self._curvature_split
+
+    def RequestData(self, request, in_info, out_info):
+        inp = vtkDataSet.GetData(in_info[0], 0)
+        self._progress(0.0, "boundary")
+        ok, out = self._call(self._faces, inp)
+        if not ok:
+            return 0
+        _output(vtkPolyData, out_info).ShallowCopy(out)
+        self._progress(1.0)
+        return 1
+
+    def _faces(self, inp):
+        from ..core.boundary import boundary_surface
+        from ..core.faces import partition
+
+        mesh = convert.fe_mesh(inp)
+        boundary = boundary_surface(mesh)
+        self._progress(0.3, "faces")
+        labels, names = partition(boundary, mesh, face_array=self._face_array or None,
+                                  feature_angle=self._feature_angle,
+                                  curvature_split=self._curvature_split)
+        out = convert.boundary_polydata(mesh, boundary, labels, names)
+        convert._set_field(out.GetFieldData(), "partition", json.dumps(
+            {"face_array": self._face_array or None, "feature_angle": self._feature_angle}))
+        return out
+
+
+def _partition_options(pd):
+    meta = convert.field_dict(pd)
+    try:
+        return json.loads(meta["partition"]) if isinstance(meta.get("partition"), str) else {}
+    except ValueError:
+        return {}
+
+
+def _check_level(level):
+    v = _check_int(level, "Level", lo=2, hi=64, allowed=(0,))
+    return "centroid" if v == 0 else v
+
+
+# --------------------------------------------------------------------------------------
+# WaltonRefine
+# --------------------------------------------------------------------------------------
+class WaltonRefine(_Algorithm):
+    """Faces (polydata with ``face_id``) -> each face's nodes and inserted points, as
+    :func:`meshcad_vtk.pipeline.fit_face` fits them (Walton insertion with jet normals,
+    one Loop step, or the nodes only).
+
+    Output: a point cloud (one vertex cell per point) with point arrays ``inserted``
+    (uint8, 1 for an inserted point) and ``face_id``. Nodes on a face border appear once
+    per face.
+
+    Properties: Insertion ("walton", "loop", "none"), Level (int: 0 = one point per
+    triangle at its centroid, k >= 2 = the order-k lattice of each triangle).
+    """
+
+    def __init__(self):
+        super().__init__(nInputPorts=1, inputType="vtkPolyData", nOutputPorts=1,
+                         outputType="vtkPolyData")
+        self._insertion = "walton"
+        self._level = 0
+
+    def SetInsertion(self, method):
+        self._set("_insertion", _check_choice(method, INSERT_METHODS, "Insertion"))
+
+    def GetInsertion(self):
+        return self._insertion
+
+    def SetLevel(self, level):
+        _check_level(level)
+        self._set("_level", int(level))
+
+    def GetLevel(self):
+        return self._level
+
+    def RequestData(self, request, in_info, out_info):
+        from ..pipeline import face_points
+
+        inp = vtkPolyData.GetData(in_info[0], 0)
+        ok, got = self._call(convert.faces_from_polydata, inp)
+        if not ok:
+            return 0
+        faces, _ = got
+        level = _check_level(self._level)
+        pts, ins, fid = [], [], []
+        n = max(len(faces), 1)
+        for i, face in enumerate(faces):  # loop over faces
+            self._progress(i / n, f"face {face.id}")
+            try:
+                p, m = face_points(face, insertion=self._insertion, level=level)
+            except (MeshcadError, ValueError, RuntimeError, IndexError, np.linalg.LinAlgError) as exc:
+                self._error(f"face {face.id}{_label(face)}: insertion failed: "
+                            f"{type(exc).__name__}: {exc}")
+                continue
+            pts.append(p)
+            ins.append(m.astype(np.uint8))
+            fid.append(np.full(len(p), face.id, dtype=np.int64))
+        cat = (lambda a, shape, dt: np.concatenate(a) if a else np.zeros(shape, dt))
+        out = convert.point_cloud(cat(pts, (0, 3), float),
+                                  point_data={"inserted": cat(ins, 0, np.uint8),
+                                              "face_id": cat(fid, 0, np.int64)})
+        _output(vtkPolyData, out_info).ShallowCopy(out)
+        self._progress(1.0)
+        return 1
+
+
+def _label(face):
+    return f" ({face.name})" if getattr(face, "name", None) else ""
+
+
+# --------------------------------------------------------------------------------------
+# FitFaces
+# --------------------------------------------------------------------------------------
+class FitFaces(_Algorithm):
+    """Faces (polydata with ``face_id`` from :class:`BoundaryFaces`) -> fitted B-spline
+    faces, a ``vtkMultiBlockDataSet`` with one block per face named ``face_<id>``.
+
+    The faces are rebuilt from the polydata (:func:`convert.faces_from_polydata`) and
+    fitted by :func:`meshcad_vtk.pipeline.reconstruct_faces`, as the command line fits
+    them (edge curves first, each face fitted to its own). Each block is the face's
+    surface sampled over its trimmed domain (Resolution samples per triangle edge) with
+    point arrays ``deviation`` and ``face_id``; its field data hold the B-spline, the
+    status and figures, and the face's mesh and loops (:data:`convert.BLOCK_FIELDS`), so
+    that :class:`STEPWriter` builds the B-rep without refitting. A face that fails is
+    reported as a VTK error naming it and why; its block then has no points.
+
+    Under MPI (UPDATE_NUMBER_OF_PIECES > 1) each piece fits every n-th face; the other
+    slots are left empty, and STEPWriter gathers them on rank 0.
+
+    Properties: Insertion ("walton", "loop", "none"), Degree (1..5, default 3),
+    Tolerance (absolute; 0 = 1e-4 of each face's diagonal), ControlPoints (0 = grow to
+    the tolerance, else degree + 1 .. 256 per direction), Resolution (samples per
+    triangle edge; 0 = by face density), Jobs (processes, default 1).
+    """
+
+    def __init__(self):
+        super().__init__(nInputPorts=1, inputType="vtkPolyData", nOutputPorts=1,
+                         outputType="vtkMultiBlockDataSet")
+        self._insertion = "walton"
+        self._degree = 3
+        self._tolerance = 0.0
+        self._control_points = 0
+        self._resolution = 0
+        self._jobs = 1
+        self.reconstruction = None  # the last Reconstruction (this process's faces)
+
+    def SetInsertion(self, method):
+        self._set("_insertion", _check_choice(method, INSERT_METHODS, "Insertion"))
+
+    def GetInsertion(self):
+        return self._insertion
+
+    def SetDegree(self, degree):
+        self._set("_degree", _check_int(degree, "Degree", lo=1, hi=5))
+
+    def GetDegree(self):
+        return self._degree
+
+    def SetTolerance(self, tolerance):
+        self._set("_tolerance", _check_real(tolerance, "Tolerance", lo=0.0))
+
+    def GetTolerance(self):
+        return self._tolerance
+
+    def SetControlPoints(self, n):
+        self._set("_control_points", _check_int(n, "ControlPoints", lo=2, hi=256, allowed=(0,)))
+
+    def GetControlPoints(self):
+        return self._control_points
+
+    def SetResolution(self, n):
+        self._set("_resolution", _check_int(n, "Resolution", lo=0, hi=64))
+
+    def GetResolution(self):
+        return self._resolution
+
+    def SetJobs(self, n):
+        self._set("_jobs", _check_int(n, "Jobs", lo=1, hi=1024))
+
+    def GetJobs(self):
+        return self._jobs
+
+    def RequestData(self, request, in_info, out_info):
+        inp = vtkPolyData.GetData(in_info[0], 0)
+        info = out_info.GetInformationObject(0)
+        piece = info.Get(_SDDP.UPDATE_PIECE_NUMBER()) if info.Has(_SDDP.UPDATE_PIECE_NUMBER()) else 0
+        pieces = (info.Get(_SDDP.UPDATE_NUMBER_OF_PIECES())
+                  if info.Has(_SDDP.UPDATE_NUMBER_OF_PIECES()) else 1)
+        self._progress(0.0, "faces")
+        ok, mb = self._call(self._fit, inp, int(piece), max(int(pieces), 1))
+        if not ok:
+            return 0
+        _output(vtkMultiBlockDataSet, out_info).ShallowCopy(mb)
+        self._progress(1.0)
+        return 1
+
+    def _jobs_here(self):
+        """Jobs, or 1 where spawned workers cannot start (inside the ParaView GUI the
+        interpreter is the paraview binary, which spawn would launch)."""
+        if self._jobs <= 1:
+            return 1
+        import multiprocessing.spawn as spawn
+
+        exe = os.path.basename(spawn.get_executable() or "")
+        if not exe.lower().startswith("python"):
+            self._warning(f"Jobs={self._jobs} needs a Python interpreter to spawn workers, "
+                          f"but this process runs {exe!r}; fitting in one process "
+                          "(multiprocessing.set_executable can name one).")
+            return 1
+        return self._jobs
+
+    def _fit(self, inp, piece, pieces):
+        from ..core.edges import edge_chains
+        from ..pipeline import reconstruct_faces
+
+        faces, mesh = convert.faces_from_polydata(inp)
+        tolerance = self._tolerance or None
+        control_points = self._control_points or None
+        kw = dict(insertion=self._insertion, degree=self._degree, tolerance=tolerance,
+                  control_points=control_points, jobs=self._jobs_here(),
+                  options=_partition_options(inp),
+                  progress=lambda f, text: self._progress(0.05 + 0.85 * f, text))
+        ids = [f.id for f in faces]
+        if pieces > 1:
+            # Edge curves from all faces, so that this share is fitted as in the whole.
+            chains = edge_chains(faces, tolerance=tolerance)
+            rec = reconstruct_faces(faces[piece::pieces], mesh, chains=chains, **kw)
+        else:
+            rec = reconstruct_faces(faces, mesh, **kw)
+        self.reconstruction = rec
+        for fr in rec.failed:
+            self._error(f"face {fr.id}{_label(fr)}: fit failed: {fr.reason}")
+        self._progress(0.9, "sampling")
+        mb = convert.fit_blocks(rec, samples=self._resolution or None, face_ids=ids)
+        # Which piece (the MPI rank, under pvbatch) fitted each face.
+        for i in range(mb.GetNumberOfBlocks()):
+            block = mb.GetBlock(i)
+            if block is not None:
+                convert._set_field(block.GetFieldData(), "rank", np.array([piece], dtype=np.int64))
+        return mb
+
+
+# --------------------------------------------------------------------------------------
+# STEPWriter
+# --------------------------------------------------------------------------------------
+class STEPWriter(_Algorithm):
+    """FitFaces' multiblock -> a STEP file (a sink: no output), through
+    :meth:`meshcad_vtk.pipeline.Reconstruction.write_step`: the faces and surfaces are
+    rebuilt from the blocks' field data (no refit), trimmed by the shared edge curves,
+    sewn into solids, and written atomically; the file is read back and its face count
+    checked. A face the kernel cannot build is reported as a VTK error (face and reason)
+    and left out; the rest is written. Under MPI rank 0 gathers the blocks and writes.
+
+    ``Write()`` (what ParaView calls) updates the pipeline and writes; it returns 1 on
+    success, 0 on failure (the reason is a VTK error).
+
+    Properties: FileName (.step or .stp), Schema ("ap214", "ap242"), Units ("mm", "m",
+    "in": the unit the coordinates are in, declared in the file).
+    """
+
+    def __init__(self):
+        super().__init__(nInputPorts=1, inputType="vtkMultiBlockDataSet", nOutputPorts=0)
+        self._file_name = ""
+        self._schema = "ap214"
+        self._units = "mm"
+        self._written = None
+        self.reconstruction = None
+
+    def SetFileName(self, name):
+        name = os.fspath(name) if isinstance(name, os.PathLike) else name
+        _check_str(name, "FileName")
+        ext = os.path.splitext(name)[1].lower()
+        if name and ext not in STEP_EXTENSIONS:
+            raise InputError(f"FileName {name!r}: a STEP file name ends in .step or .stp.")
+        self._set("_file_name", name)
+
+    def GetFileName(self):
+        return self._file_name
+
+    def SetSchema(self, schema):
+        self._set("_schema", _check_choice(schema, SCHEMAS, "Schema"))
+
+    def GetSchema(self):
+        return self._schema
+
+    def SetUnits(self, units):
+        self._set("_units", _check_choice(units, UNITS, "Units"))
+
+    def GetUnits(self):
+        return self._units
+
+    def GetFaceCount(self):
+        """Faces in the last file written, as OCCT reads it back (0 before a write)."""
+        return int(self._written["faces"]) if self._written else 0
+
+    def GetResult(self):
+        """The last write's ``{"faces", "max_edge_tolerance"}`` (None before a write, and
+        on ranks other than 0)."""
+        return dict(self._written) if self._written else None
+
+    def RequestUpdateExtent(self, request, in_info, out_info):
+        """Under MPI ask upstream for this rank's piece: FitFaces then fits only its
+        share of the faces, and the blocks are gathered on rank 0 to write. (A sink's
+        own request is piece 0 of 1 on every rank, which would refit every face.)"""
+        try:
+            from vtkmodules.vtkParallelCore import vtkMultiProcessController
+        except ImportError:
+            return 1
+        ctrl = vtkMultiProcessController.GetGlobalController()
+        if ctrl is not None and ctrl.GetNumberOfProcesses() > 1:
+            info = in_info[0].GetInformationObject(0)
+            info.Set(_SDDP.UPDATE_PIECE_NUMBER(), ctrl.GetLocalProcessId())
+            info.Set(_SDDP.UPDATE_NUMBER_OF_PIECES(), ctrl.GetNumberOfProcesses())
+        return 1
+
+    def Write(self):
+        self._written = None
+        self._status = 0
+        self.Modified()
+        self.Update()
+        return self._status
+
+    def RequestData(self, request, in_info, out_info):
+        self._status = 0
+        if not self._file_name:
+            self._error("no FileName set.")
+            return 0
+        mb = vtkMultiBlockDataSet.GetData(in_info[0], 0)
+        if mb is None:
+            self._error("the input is not a vtkMultiBlockDataSet; connect FitFaces.")
+            return 0
+        ok, mb = self._call(_gather, mb)
+        if not ok:
+            return 0
+        if mb is None:  # not rank 0: the blocks went to rank 0, which writes
+            self._status = 1
+            return 1
+        self._progress(0.0, "faces")
+        ok, rec = self._call(convert.reconstruction_from_blocks, mb)
+        if not ok:
+            return 0
+        self.reconstruction = rec
+        failed_before = {fr.id for fr in rec.faces if not fr.ok}
+        if len(failed_before) == len(rec.faces):
+            self._error("no face was fitted, so there is no B-rep to write.")
+            return 0
+        self._progress(0.1, "B-rep")
+        ok, _ = self._call(rec.build_brep)
+        if not ok:
+            return 0
+        for fr in rec.faces:
+            if not fr.ok and fr.id not in failed_before:
+                self._error(f"face {fr.id}{_label(fr)}: the B-rep face failed and is left "
+                            f"out: {fr.reason}")
+        self._progress(0.8, "STEP")
+        ok, step = self._call(rec.write_step, self._file_name, schema=self._schema,
+                              units=self._units)
+        if not ok:
+            return 0
+        self._written = step
+        self._status = 1
+        self._progress(1.0)
+        return 1
+
+
+def _gather(mb):
+    """Under MPI (a global controller of more than one process) the blocks of every rank
+    on rank 0: returns the merged multiblock there and None elsewhere; without MPI ``mb``.
+    """
+    try:
+        from vtkmodules.vtkParallelCore import vtkMultiProcessController
+    except ImportError:
+        return mb
+    ctrl = vtkMultiProcessController.GetGlobalController()
+    if ctrl is None or ctrl.GetNumberOfProcesses() < 2:
+        return mb
+    if ctrl.GetLocalProcessId() != 0:
+        ctrl.Send(mb, 0, _GATHER_TAG)
+        return None
+    full = vtkMultiBlockDataSet()
+    full.ShallowCopy(mb)
+    for rank in range(1, ctrl.GetNumberOfProcesses()):
+        other = ctrl.ReceiveDataObject(rank, _GATHER_TAG)
+        if other is None or other.GetNumberOfBlocks() != full.GetNumberOfBlocks():
+            raise MeshcadError(f"rank {rank} sent no fitted faces, or a different set of "
+                               "faces; run the same pipeline on every rank.")
+        for i in range(other.GetNumberOfBlocks()):
+            if full.GetBlock(i) is None and other.GetBlock(i) is not None:
+                full.SetBlock(i, other.GetBlock(i))
+    return full

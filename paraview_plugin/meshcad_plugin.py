@@ -1,0 +1,241 @@
+"""meshcad for ParaView: FE result -> boundary faces -> fitted B-spline faces -> STEP.
+
+Load with Tools > Manage Plugins > Load New (or put this file's folder on
+``PV_PLUGIN_PATH``; ``meshcad paraview-setup`` writes an ``env.sh`` that does). It needs
+``meshcad_vtk`` and its dependencies on ParaView's Python path (``env.sh`` again).
+
+This module is only the ParaView face of the VTK filters in ``meshcad_vtk.vtk.filters``:
+each proxy subclasses one filter, declares its panel through the decorators of
+``paraview.util.vtkAlgorithm``, and forwards every setter to the filter's own. Panel
+strings that stand for "let meshcad choose" (``(auto)``) are passed on as ``""``.
+
+Proxies (the ``paraview.simple`` names): ``MeshcadFEReader`` (File > Open: .inp .med .msh
+.frd .exo/.e .xdmf), and under Filters > meshcad ``MeshcadBoundaryFaces``,
+``MeshcadWaltonRefine``, ``MeshcadFitFaces``; File > Save Data offers ``STEP (meshcad)``
+(.step, .stp) for the fitted faces.
+"""
+
+from paraview.util.vtkAlgorithm import smdomain, smhint, smproperty, smproxy
+
+from meshcad_vtk._version import __version__
+from meshcad_vtk.vtk import filters as _filters
+
+paraview_plugin_name = "meshcad"
+paraview_plugin_version = __version__
+
+#: Panel value meaning "detect it" (the filters take "" for that).
+AUTO = "(auto)"
+
+#: FE formats for the reader. ParaView 5.11 itself reads .exo/.e (IOSS) and .xdmf (XDMF
+#: readers) but applies no displacement; .inp there is AVS UCD, not Abaqus; .med, .msh
+#: and .frd it does not read at all.
+FE_EXTENSIONS = ["inp", "med", "msh", "frd", "exo", "e", "ex2", "exii", "xdmf"]
+
+_CATEGORY = '<ShowInMenu category="meshcad"/>'
+
+
+def _auto(value):
+    """The panel's value as the filter wants it: (auto) and empty become ""."""
+    return "" if value in (None, AUTO) else value
+
+
+def _text(value):
+    """A string property's value as the filter wants it (ParaView sends None for "")."""
+    return "" if value is None else value
+
+
+def _escape(text):
+    return text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;").replace('"', "&quot;")
+
+
+def _doc(text):
+    """A property's tooltip: a Documentation element nested in the property's XML."""
+    return smdomain.xml(f"<Documentation>{_escape(text)}</Documentation>")
+
+
+def _proxy_doc(short, long=""):
+    """A proxy's help text (the panel's and the menu's)."""
+    return smproperty.xml(f'<Documentation short_help="{_escape(short)}" '
+                          f'long_help="{_escape(short)}">{_escape(long or short)}</Documentation>')
+
+
+def _string_list(*values):
+    strings = "".join(f'<String value="{v}"/>' for v in values)
+    return smdomain.xml(f'<StringListDomain name="list">{strings}</StringListDomain>')
+
+
+_INSERTION_DOC = ("Points inserted on each mesh triangle before the fit: walton (Walton's "
+                  "method, on the curved surface the node normals describe), loop (Loop "
+                  "subdivision) or none (the mesh nodes alone).")
+
+
+@smproxy.reader(name="MeshcadFEReader", label="Meshcad FE Reader",
+                extensions=FE_EXTENSIONS, file_description="FE result (meshcad)")
+@_proxy_doc("Reads an FE result and applies its displacement field.",
+            "Abaqus .inp, Salome .med, gmsh .msh, CalculiX .frd (each DISP block a time "
+            "step), Exodus II .exo/.e and .xdmf (time series): the deformed mesh as an "
+            "unstructured grid, with the file's point and cell arrays.")
+class MeshcadFEReader(_filters.FEReader):
+    @smproperty.stringvector(name="FileName", default_values="", panel_visibility="never")
+    @smdomain.filelist()
+    @smhint.filechooser(extensions=FE_EXTENSIONS, file_description="FE result (meshcad)")
+    @_doc("The FE result to read.")
+    def SetFileName(self, name):
+        return super().SetFileName(_text(name))
+
+    @smproperty.stringvector(name="PointFieldInfo", command="GetPointFieldNames",
+                             information_only="1")
+    def GetPointFieldNames(self):
+        return [AUTO] + list(super().GetPointFieldNames())
+
+    @smproperty.stringvector(name="Displacement", default_values=AUTO)
+    @smdomain.xml('<StringListDomain name="list"><RequiredProperties>'
+                  '<Property name="PointFieldInfo" function="StringInfo"/>'
+                  '</RequiredProperties></StringListDomain>')
+    @_doc("Point field added to the coordinates. (auto): a 3-component field named U, u, "
+          "displacement, DISP, DISPL, ...; none found: the coordinates as they are, with "
+          "a warning.")
+    def SetDisplacement(self, name):
+        return super().SetDisplacement(_auto(name))
+
+    @smproperty.doublevector(name="Scale", default_values=1.0)
+    @smdomain.doublerange(min=0.0)
+    @_doc("Factor on the displacement, greater than 0 (1: as computed).")
+    def SetScale(self, scale):
+        return super().SetScale(scale)
+
+    @smproperty.doublevector(name="TimestepValues", information_only="1",
+                             si_class="vtkSITimeStepsProperty")
+    def GetTimestepValues(self):
+        return super().GetTimeSteps()
+
+
+@smproxy.filter(name="MeshcadBoundaryFaces", label="Meshcad Boundary Faces")
+@smhint.xml(_CATEGORY)
+@_proxy_doc("Splits the boundary of a volume or shell mesh into CAD faces.",
+            "Output: the boundary triangles with the cell array face_id. Faces come from "
+            "tags (gmsh, Abaqus sets, a face-id array) when the mesh has them, else from "
+            "the feature angle, then a split where the curvature jumps.")
+@smproperty.input(name="Input", port_index=0)
+@smdomain.datatype(dataTypes=["vtkDataSet"], composite_data_supported=False)
+@smdomain.xml('<InputArrayDomain name="cell_arrays" attribute_type="cell" '
+              'number_of_components="1" optional="1"/>')
+class MeshcadBoundaryFaces(_filters.BoundaryFaces):
+    @smproperty.stringvector(name="FaceArray", default_values=AUTO)
+    @smdomain.xml(f'<ArrayListDomain name="array_list" attribute_type="Scalars" '
+                  f'input_domain_name="cell_arrays" none_string="{AUTO}"><RequiredProperties>'
+                  f'<Property name="Input" function="Input"/></RequiredProperties>'
+                  f'</ArrayListDomain>')
+    @_doc("Integer cell array with a face id per surface cell. (auto): gmsh tags or "
+          "Abaqus sets when the mesh has them, else the feature angle.")
+    def SetFaceArray(self, name):
+        return super().SetFaceArray(_auto(name))
+
+    @smproperty.doublevector(name="FeatureAngle", default_values=30.0)
+    @smdomain.doublerange(min=0.0, max=180.0)
+    @_doc("Dihedral angle in degrees (between 0 and 180) between triangles that "
+          "separates two untagged faces.")
+    def SetFeatureAngle(self, angle):
+        return super().SetFeatureAngle(angle)
+
+    @smproperty.intvector(name="CurvatureSplit", default_values=1)
+    @smdomain.xml('<BooleanDomain name="bool"/>')
+    @_doc("Also split untagged faces where the principal curvatures jump (a fillet "
+          "beside a plane meets it without a dihedral angle).")
+    def SetCurvatureSplit(self, split):
+        return super().SetCurvatureSplit(bool(split))
+
+
+@smproxy.filter(name="MeshcadWaltonRefine", label="Meshcad Walton Refine")
+@smhint.xml(_CATEGORY)
+@_proxy_doc("Inserts points on the triangles, on the surface the mesh describes.",
+            "Output: the refined triangles, with the point array inserted (1 on added "
+            "points), to see what the fit will use.")
+@smproperty.input(name="Input", port_index=0)
+@smdomain.datatype(dataTypes=["vtkPolyData"], composite_data_supported=False)
+class MeshcadWaltonRefine(_filters.WaltonRefine):
+    @smproperty.stringvector(name="Insertion", default_values="walton")
+    @_string_list("walton", "loop", "none")
+    @_doc(_INSERTION_DOC)
+    def SetInsertion(self, method):
+        return super().SetInsertion(method)
+
+
+@smproxy.filter(name="MeshcadFitFaces", label="Meshcad Fit Faces")
+@smhint.xml(_CATEGORY)
+@_proxy_doc("Fits a B-spline surface to every face (cell array face_id).",
+            "Output: one block per face, named face_<id>, sampled at the resolution, with "
+            "the point array deviation (distance to the face's mesh) and the B-spline "
+            "definition and fit status as field data. Save it as STEP with File > Save "
+            "Data.")
+@smproperty.input(name="Input", port_index=0)
+@smdomain.datatype(dataTypes=["vtkPolyData"], composite_data_supported=False)
+class MeshcadFitFaces(_filters.FitFaces):
+    @smproperty.stringvector(name="Insertion", default_values="walton")
+    @_string_list("walton", "loop", "none")
+    @_doc(_INSERTION_DOC)
+    def SetInsertion(self, method):
+        return super().SetInsertion(method)
+
+    @smproperty.intvector(name="Degree", default_values=3)
+    @smdomain.intrange(min=1, max=5)
+    @_doc("Polynomial degree of the surfaces in u and v.")
+    def SetDegree(self, degree):
+        return super().SetDegree(degree)
+
+    @smproperty.doublevector(name="Tolerance", default_values=0.0)
+    @smdomain.doublerange(min=0.0)
+    @_doc("Absolute fit tolerance the control net grows to. 0: 1e-4 of each face's "
+          "bounding-box diagonal.")
+    def SetTolerance(self, tolerance):
+        return super().SetTolerance(tolerance)
+
+    @smproperty.intvector(name="ControlPoints", default_values=0)
+    @smdomain.intrange(min=0, max=256)
+    @_doc("Fixed control points per direction instead of growth to the tolerance. 0: grow.")
+    def SetControlPoints(self, count):
+        return super().SetControlPoints(count)
+
+    @smproperty.intvector(name="Resolution", default_values=0)
+    @smdomain.intrange(min=0, max=64)
+    @_doc("Samples per mesh triangle edge when the fitted surfaces are sampled for "
+          "display. 0: by face density (4, fewer on faces of more than 2500 triangles).")
+    def SetResolution(self, resolution):
+        return super().SetResolution(resolution)
+
+    @smproperty.intvector(name="Jobs", default_values=1, panel_visibility="advanced")
+    @smdomain.intrange(min=1, max=64)
+    @_doc("Processes fitting faces in parallel (the geometry does not depend on it).")
+    def SetJobs(self, jobs):
+        return super().SetJobs(jobs)
+
+
+@smproxy.writer(name="MeshcadSTEPWriter", label="Meshcad STEP Writer",
+                extensions=["step", "stp"], file_description="STEP (meshcad)",
+                supports_parallel=True)
+@_proxy_doc("Writes the fitted faces as a STEP B-rep (trimmed, sewn, solids where closed).")
+@smproperty.input(name="Input", port_index=0)
+@smdomain.datatype(dataTypes=["vtkMultiBlockDataSet"], composite_data_supported=True)
+class MeshcadSTEPWriter(_filters.STEPWriter):
+    @smproperty.stringvector(name="FileName", default_values="", panel_visibility="never")
+    @smdomain.filelist()
+    @_doc("The STEP file to write.")
+    def SetFileName(self, name):
+        return super().SetFileName(_text(name))
+
+    @smproperty.stringvector(name="Schema", default_values="ap214")
+    @_string_list("ap214", "ap242")
+    @_doc("STEP application protocol: AP214 (automotive design, the widest support) or "
+          "AP242 (managed model-based 3D engineering).")
+    def SetSchema(self, schema):
+        return super().SetSchema(schema)
+
+    @smproperty.stringvector(name="Units", default_values="mm")
+    @_string_list("mm", "m", "in")
+    @_doc("Length unit declared in the file; the coordinates are written as they are.")
+    def SetUnits(self, units):
+        return super().SetUnits(units)
+
+    def Write(self):
+        """Called by ParaView's File > Save Data (and ``SaveData``)."""
+        return super().Write()

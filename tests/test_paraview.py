@@ -1,0 +1,472 @@
+"""ParaView: the plugin's panel XML, the example script in pvpython, pvbatch and
+``mpirun -np 2 pvbatch`` through ``env.sh``, and the GUI under Xvfb.
+
+These run under the venv's pytest (the STEP files are checked with its OCP) and spawn
+Debian's ParaView 5.11 (``scripts/test.sh`` installs paraview, python3-paraview, xvfb,
+xauth and openmpi-bin), set up once per session by ``meshcad paraview-setup``. Without
+ParaView they skip, which fails a CI run (``tests/conftest.py``).
+"""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SAMPLE = ROOT / "sample_data" / "block_hole_ccx.frd"
+PVPYTHON = shutil.which("pvpython")
+pytestmark = pytest.mark.skipif(
+    PVPYTHON is None,
+    reason="ParaView is not installed (apt-get install paraview python3-paraview xvfb "
+           "xauth openmpi-bin)")
+
+PROXIES = {"MeshcadFEReader": "sources", "MeshcadBoundaryFaces": "filters",
+           "MeshcadWaltonRefine": "filters", "MeshcadFitFaces": "filters",
+           "MeshcadSTEPWriter": "writers"}
+
+#: pvpython probe: the XML ParaView generates from the decorators (parsed), then the
+#: proxies as ParaView's server manager registers them, on a tiny time series.
+XML_PROBE = r'''
+import json, sys
+import xml.etree.ElementTree as ET
+from paraview.detail.pythonalgorithm import (get_plugin_name, get_plugin_version,
+                                             get_plugin_xmls, load_plugin)
+
+plugin, series = sys.argv[1], sys.argv[2]
+module = load_plugin(plugin)
+out = {"name": get_plugin_name(module), "version": get_plugin_version(module), "proxies": {}}
+for text in get_plugin_xmls(module):
+    group = ET.fromstring(text).find("ProxyGroup")
+    proxy = group[0]
+    props = {}
+    for p in proxy:
+        if p.tag.endswith("Property") and p.get("name"):
+            props[p.get("name")] = {
+                "tag": p.tag, "default": p.get("default_values"), "command": p.get("command"),
+                "info": p.get("information_only"), "si_class": p.get("si_class"),
+                "doc": (p.findtext("Documentation") or "").strip(),
+                "domains": {d.tag: dict(d.attrib) for d in p if d.tag.endswith("Domain")},
+                "strings": [s.get("value") for s in p.iter("String")],
+                "hints": [dict(h.attrib, tag=h.tag) for hs in p.iter("Hints") for h in hs]}
+    hints = proxy.find("Hints")
+    out["proxies"][proxy.get("name")] = {
+        "group": group.get("name"), "tag": proxy.tag, "label": proxy.get("label"),
+        "class": proxy.get("class"), "supports_parallel": proxy.get("supports_parallel"),
+        "doc": (proxy.findtext("Documentation") or "").strip(),
+        "hints": [dict(h.attrib, tag=h.tag) for h in hints] if hints is not None else [],
+        "properties": props}
+
+from paraview import servermanager
+import paraview.simple as simple
+simple.LoadPlugin(plugin)
+pxm = servermanager.ProxyManager().SMProxyManager
+out["registered"] = {n: pxm.GetPrototypeProxy(g, n) is not None for n, g in
+                     [(n, p["group"]) for n, p in out["proxies"].items()]}
+out["simple"] = {n: hasattr(simple, n) for n in out["proxies"]}
+
+def strings(proxy, prop, domain):
+    d = proxy.GetProperty(prop).SMProperty.GetDomain(domain)
+    return [d.GetString(i) for i in range(d.GetNumberOfStrings())]
+
+reader = simple.MeshcadFEReader(FileName=series)
+reader.UpdatePipelineInformation()
+out["timesteps"] = list(reader.TimestepValues)
+out["displacement_list"] = strings(reader, "Displacement", "list")
+bounds = {}
+for t in out["timesteps"]:
+    reader.UpdatePipeline(t)
+    bounds[t] = reader.GetDataInformation().GetBounds()
+out["xmax_by_time"] = [bounds[t][1] for t in out["timesteps"]]
+faces = simple.MeshcadBoundaryFaces(Input=reader)
+faces.UpdatePipeline(out["timesteps"][-1])
+out["face_array_list"] = strings(faces, "FaceArray", "array_list")
+fit = simple.MeshcadFitFaces(Input=faces)
+fit.UpdatePipeline(out["timesteps"][-1])
+out["defaults"] = {}
+for p in (reader, faces, simple.MeshcadWaltonRefine(Input=faces), fit):
+    name = p.GetXMLName()
+    out["defaults"][name] = {k: p.GetPropertyValue(k) for k in p.ListProperties()
+                             if k not in ("Input", "FileName", "TimestepValues",
+                                          "PointFieldInfo", "ReloadPythonModule")}
+for k, v in out["defaults"].items():
+    for kk, vv in v.items():
+        if not isinstance(vv, (str, int, float, type(None))):
+            vv = list(vv)
+            v[kk] = vv[0] if len(vv) == 1 else vv
+smpm = servermanager.vtkSMProxyManager.GetProxyManager()
+out["writers_for_fit"] = smpm.GetWriterFactory().GetSupportedFileTypes(fit.SMProxy, 0)
+out["writers_for_faces"] = smpm.GetWriterFactory().GetSupportedFileTypes(faces.SMProxy, 0)
+print("PROBE " + json.dumps(out))
+'''
+
+#: paraview --script: the pipeline, coloured by deviation, a screenshot, a STEP file.
+GUI_SCRIPT = r'''
+import os
+from paraview.simple import (ColorBy, GetActiveViewOrCreate, LoadPlugin, Render,
+                             SaveData, SaveScreenshot, Show)
+import paraview.simple as simple
+
+LoadPlugin(os.environ["MESHCAD_PLUGIN"])
+reader = simple.MeshcadFEReader(FileName=os.environ["MESHCAD_INPUT"])
+faces = simple.MeshcadBoundaryFaces(Input=reader)
+fit = simple.MeshcadFitFaces(Input=faces)
+view = GetActiveViewOrCreate("RenderView")
+view.ViewSize = [1024, 768]
+display = Show(fit, view)
+ColorBy(display, ("POINTS", "deviation"))
+display.RescaleTransferFunctionToDataRange(True, False)
+display.SetScalarBarVisibility(view, True)
+view.CameraPosition = [60.0, -80.0, 70.0]
+view.CameraFocalPoint = [0.0, 0.0, 0.0]
+view.CameraViewUp = [0.0, 0.0, 1.0]
+view.ResetCamera()
+Render(view)
+SaveScreenshot(os.environ["MESHCAD_PNG"], view, ImageResolution=[1024, 768])
+SaveData(os.environ["MESHCAD_STEP"], proxy=fit)
+with open(os.environ["MESHCAD_DONE"], "w") as f:
+    f.write("done")
+'''
+
+
+def _clean_env(**extra):
+    """The environment for ParaView: none of the venv's Python settings."""
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("PYTHONPATH", "PYTHONHOME", "PV_PLUGIN_PATH", "VIRTUAL_ENV")}
+    venv_bin = os.path.dirname(sys.executable)
+    env["PATH"] = os.pathsep.join(p for p in env.get("PATH", "").split(os.pathsep)
+                                  if p != venv_bin)
+    env.update(extra)
+    return env
+
+
+def run_in_env(prefix, argv, *, timeout=600, **extra):
+    """argv after ``set -u; source PREFIX/env.sh``; returns (CompletedProcess, seconds)."""
+    t0 = time.perf_counter()
+    res = subprocess.run(["bash", "-c", 'set -eu; source "$1"; shift; exec "$@"', "bash",
+                          str(prefix / "env.sh"), *map(str, argv)],
+                         capture_output=True, text=True, timeout=timeout,
+                         env=_clean_env(**extra))
+    return res, time.perf_counter() - t0
+
+
+def _summary(res):
+    """The example script's last JSON line."""
+    assert res.returncode == 0, f"exit {res.returncode}:\n{res.stdout[-2000:]}\n{res.stderr[-4000:]}"
+    lines = [ln for ln in res.stdout.splitlines() if ln.startswith("{")]
+    assert lines, f"no summary printed:\n{res.stdout[-2000:]}\n{res.stderr[-2000:]}"
+    return json.loads(lines[-1])
+
+
+def step_figures(path):
+    """Validity, solids, faces and volume of a STEP file, as OCCT reads it."""
+    from OCP.BRepCheck import BRepCheck_Analyzer
+    from OCP.BRepGProp import BRepGProp
+    from OCP.GProp import GProp_GProps
+    from OCP.TopAbs import TopAbs_SOLID
+    from OCP.TopExp import TopExp_Explorer
+
+    from meshcad_vtk.cad.step import count_faces, read_step
+
+    shape = read_step(path)
+    solids = 0
+    exp = TopExp_Explorer(shape, TopAbs_SOLID)
+    while exp.More():
+        solids += 1
+        exp.Next()
+    props = GProp_GProps()
+    BRepGProp.VolumeProperties_s(shape, props)
+    return {"valid": bool(BRepCheck_Analyzer(shape).IsValid()), "solids": solids,
+            "faces": count_faces(shape), "volume": props.Mass()}
+
+
+@pytest.fixture(scope="session")
+def pv_prefix(tmp_path_factory):
+    """``meshcad paraview-setup --prefix <tmp>``, once."""
+    prefix = tmp_path_factory.mktemp("paraview") / "meshcad-pv"
+    exe = Path(sys.executable).with_name("meshcad")
+    cmd = [str(exe)] if exe.is_file() else [sys.executable, "-m", "meshcad_vtk.cli"]
+    t0 = time.perf_counter()
+    res = subprocess.run([*cmd, "paraview-setup", "--prefix", str(prefix)],
+                         capture_output=True, text=True, timeout=1200,
+                         env={k: v for k, v in os.environ.items() if k != "PYTHONPATH"})
+    assert res.returncode == 0, f"paraview-setup failed:\n{res.stdout}\n{res.stderr}"
+    print(f"\nparaview-setup: {time.perf_counter() - t0:.1f} s")
+    return prefix
+
+
+@pytest.fixture(scope="session")
+def cli_reference(tmp_path_factory):
+    """The command line on the sample: its STEP figures and report."""
+    out = tmp_path_factory.mktemp("cli")
+    res = subprocess.run([sys.executable, "-m", "meshcad_vtk.cli", "reconstruct", str(SAMPLE),
+                          "-o", str(out / "cli.step"), "--report", str(out / "r.json")],
+                         capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr
+    report = json.loads((out / "r.json").read_text())
+    return {"report": report, "step": step_figures(out / "cli.step")}
+
+
+@pytest.fixture(scope="session")
+def serial_run(pv_prefix, tmp_path_factory):
+    """The example script in pvpython: (summary, STEP path, seconds)."""
+    out = tmp_path_factory.mktemp("pvpython") / "pvpython.step"
+    res, sec = run_in_env(pv_prefix, ["pvpython", pv_prefix / "examples" / "reconstruct_pvpython.py",
+                                      SAMPLE, out])
+    print(f"\npvpython example: {sec:.1f} s")
+    return _summary(res), out, sec
+
+
+def _check_against_cli(summary, step, cli):
+    rep, ref = cli["report"], cli["step"]
+    got = step_figures(step)
+    assert got["valid"] and ref["valid"]
+    assert got["faces"] == ref["faces"] == rep["model"]["faces"]
+    assert got["solids"] == ref["solids"] == rep["model"]["solids"] == 1
+    assert got["volume"] == pytest.approx(ref["volume"], rel=1e-6)
+    assert summary["faces"] == rep["model"]["fe_faces"]
+    by_name = {f"face_{f['id']}": f["status"] for f in rep["faces"]}
+    assert sorted(b["name"] for b in summary["blocks"]) == sorted(by_name)
+    for b in summary["blocks"]:
+        assert b["status"] == by_name[b["name"]], b
+        assert b["points"] > 0 and 0.0 <= b["max_deviation"] < rep["model"]["diagonal"] * 0.01
+
+
+def _deviations(summary):
+    return {b["name"]: b["max_deviation"] for b in summary["blocks"]}
+
+
+def test_setup_installs_without_numpy2(pv_prefix):
+    """The prefix holds our package, OCP, the shim and the plugin, but no numpy: pvpython
+    keeps Debian's numpy 1.x and scipy; env.sh sources under set -u."""
+    site = pv_prefix / "site-packages"
+    assert (site / "meshcad_vtk" / "vtk" / "filters.py").is_file()
+    assert (site / "OCP").exists()
+    assert not (site / "numpy").exists() and not (site / "scipy").exists()
+    assert (pv_prefix / "plugins" / "meshcad_plugin.py").is_file()
+    env_sh = (pv_prefix / "env.sh").read_text()
+    assert "${PYTHONPATH:+:$PYTHONPATH}" in env_sh and "${PV_PLUGIN_PATH:+:$PV_PLUGIN_PATH}" in env_sh
+    code = ("import inspect, sys, numpy, scipy, meshio, OCP, meshcad_vtk, json; "
+            "print(json.dumps([numpy.__version__, numpy.__file__, scipy.__file__, "
+            "meshcad_vtk.__file__, hasattr(inspect, 'getargspec'), sys.version_info[:2]]))")
+    res, _ = run_in_env(pv_prefix, ["pvpython", "-c", code])
+    assert res.returncode == 0, res.stderr
+    version, np_file, sp_file, mc_file, shim, py = json.loads(res.stdout.strip().splitlines()[-1])
+    assert int(version.split(".")[0]) == 1, version
+    assert not np_file.startswith(str(pv_prefix)) and not sp_file.startswith(str(pv_prefix))
+    assert mc_file.startswith(str(site))
+    assert shim  # getargspec is there for paraview.detail.pythonalgorithm
+    assert (site / "sitecustomize.py").is_file() == (tuple(py) >= (3, 11))
+
+
+@pytest.fixture(scope="module")
+def probe(pv_prefix, tmp_path_factory):
+    """The XML probe's findings, on a tiny 3-step .xdmf series (cube, U = 0.1 k x)."""
+    import meshio
+
+    folder = tmp_path_factory.mktemp("probe")
+    g = np.linspace(0.0, 1.0, 3)
+    pts = np.array([(x, y, z) for z in g for y in g for x in g])
+    idx = np.arange(27).reshape(3, 3, 3)  # [z, y, x]
+    tets = []
+    for k in range(2):
+        for j in range(2):
+            for i in range(2):
+                c = [idx[k, j, i], idx[k, j, i + 1], idx[k, j + 1, i + 1], idx[k, j + 1, i],
+                     idx[k + 1, j, i], idx[k + 1, j, i + 1], idx[k + 1, j + 1, i + 1],
+                     idx[k + 1, j + 1, i]]
+                # Six tetrahedra around the diagonal c0-c6 (Kuhn subdivision).
+                for a, b in ((1, 2), (2, 3), (3, 7), (7, 4), (4, 5), (5, 1)):
+                    tets.append([c[0], c[a], c[b], c[6]])
+    tets = np.array(tets)
+    series = folder / "cube_series.xdmf"
+    cwd = os.getcwd()
+    os.chdir(folder)  # meshio puts the .h5 beside the working folder
+    try:
+        with meshio.xdmf.TimeSeriesWriter(series.name) as w:
+            w.write_points_cells(pts, [("tetra", tets)])
+            for k in range(3):
+                u = np.zeros_like(pts)
+                u[:, 0] = 0.1 * k * pts[:, 0]
+                w.write_data(float(k), point_data={"U": u, "T": pts[:, 2].copy()})
+    finally:
+        os.chdir(cwd)
+    script = folder / "probe.py"
+    script.write_text(XML_PROBE)
+    res, sec = run_in_env(pv_prefix, ["pvpython", script, pv_prefix / "plugins" / "meshcad_plugin.py",
+                                      series])
+    assert res.returncode == 0, res.stderr[-4000:]
+    line = [ln for ln in res.stdout.splitlines() if ln.startswith("PROBE ")]
+    assert line, res.stdout[-2000:] + res.stderr[-2000:]
+    print(f"\nXML probe: {sec:.1f} s")
+    return json.loads(line[-1][len("PROBE "):])
+
+
+def test_panel_xml_proxies_and_menus(probe):
+    assert probe["name"] == "meshcad"
+    from meshcad_vtk import __version__
+
+    assert probe["version"] == __version__
+    got = probe["proxies"]
+    assert {n: p["group"] for n, p in got.items()} == PROXIES
+    assert all(probe["registered"].values()) and all(probe["simple"].values())
+    for name, p in got.items():
+        assert p["class"] == f"meshcad_plugin.{name}"
+        assert p["doc"], f"{name} has no help text"
+        menu = [h for h in p["hints"] if h["tag"] == "ShowInMenu"]
+        if p["group"] == "filters":
+            assert menu == [{"tag": "ShowInMenu", "category": "meshcad"}], name
+        for prop, d in p["properties"].items():
+            if prop != "Input" and not d["info"] and d["command"] != "ReloadPythonModule":
+                assert d["doc"], f"{name}.{prop} has no tooltip"
+
+
+def test_panel_xml_reader(probe):
+    r = probe["proxies"]["MeshcadFEReader"]
+    rf = [h for h in r["hints"] if h["tag"] == "ReaderFactory"]
+    assert len(rf) == 1
+    assert set(rf[0]["extensions"].split()) >= {"inp", "med", "msh", "frd", "exo", "e", "xdmf"}
+    props = r["properties"]
+    assert props["FileName"]["domains"].keys() == {"FileListDomain"}
+    assert props["Scale"]["default"] == "1.0"
+    assert props["Scale"]["domains"]["DoubleRangeDomain"]["min"] == "0.0"
+    assert props["Displacement"]["default"] == "(auto)"
+    assert "StringListDomain" in props["Displacement"]["domains"]
+    assert props["PointFieldInfo"]["info"] == "1"
+    assert props["TimestepValues"]["si_class"] == "vtkSITimeStepsProperty"
+    # Registered: the time steps and the file's point fields reach the panel.
+    assert probe["timesteps"] == [0.0, 1.0, 2.0]
+    assert probe["xmax_by_time"] == pytest.approx([1.0, 1.1, 1.2], abs=1e-9)
+    assert probe["displacement_list"][0] == "(auto)" and "U" in probe["displacement_list"]
+    assert probe["defaults"]["MeshcadFEReader"] == {"Displacement": "(auto)", "Scale": 1.0}
+
+
+def test_panel_xml_filters(probe):
+    px = probe["proxies"]
+    bf = px["MeshcadBoundaryFaces"]["properties"]
+    assert bf["Input"]["domains"]["DataTypeDomain"]["composite_data_supported"] == "0"
+    assert bf["Input"]["domains"]["InputArrayDomain"]["attribute_type"] == "cell"
+    assert bf["FaceArray"]["domains"]["ArrayListDomain"]["none_string"] == "(auto)"
+    assert "BooleanDomain" in bf["CurvatureSplit"]["domains"]
+    assert probe["face_array_list"][0] == "(auto)"
+    assert probe["defaults"]["MeshcadBoundaryFaces"] == {
+        "FaceArray": "(auto)", "FeatureAngle": 30.0, "CurvatureSplit": 1}
+    for name in ("MeshcadWaltonRefine", "MeshcadFitFaces"):
+        assert px[name]["properties"]["Insertion"]["strings"] == ["walton", "loop", "none"]
+    assert probe["defaults"]["MeshcadWaltonRefine"] == {"Insertion": "walton"}
+    assert probe["defaults"]["MeshcadFitFaces"] == {
+        "Insertion": "walton", "Degree": 3, "Tolerance": 0.0, "ControlPoints": 0,
+        "Resolution": 0, "Jobs": 1}
+    ff = px["MeshcadFitFaces"]["properties"]
+    assert ff["Degree"]["domains"]["IntRangeDomain"] == {"name": "range", "min": "1", "max": "5"}
+
+
+def test_panel_xml_writer(probe):
+    w = probe["proxies"]["MeshcadSTEPWriter"]
+    assert w["tag"] == "WriterProxy" and w["supports_parallel"] == "1"
+    wf = [h for h in w["hints"] if h["tag"] == "WriterFactory"]
+    assert wf == [{"tag": "WriterFactory", "extensions": "step stp",
+                   "file_description": "STEP (meshcad)"}]
+    props = w["properties"]
+    assert props["Schema"]["strings"] == ["ap214", "ap242"] and props["Schema"]["default"] == "ap214"
+    assert props["Units"]["strings"] == ["mm", "m", "in"] and props["Units"]["default"] == "mm"
+    assert props["Input"]["domains"]["DataTypeDomain"]["composite_data_supported"] == "1"
+    # File > Save Data offers it for the fitted faces, and only there.
+    assert "STEP (meshcad)(*.step *.stp " in probe["writers_for_fit"]
+    assert "STEP (meshcad)" not in probe["writers_for_faces"]
+
+
+def test_pvpython_example_matches_cli(serial_run, cli_reference):
+    summary, step, sec = serial_run
+    assert summary["processes"] == 1
+    _check_against_cli(summary, step, cli_reference)
+
+
+def test_pvbatch_example(pv_prefix, serial_run, cli_reference, tmp_path):
+    out = tmp_path / "pvbatch.stp"
+    res, sec = run_in_env(pv_prefix, ["pvbatch", pv_prefix / "examples" / "reconstruct_pvpython.py",
+                                      SAMPLE, out])
+    print(f"\npvbatch example: {sec:.1f} s")
+    summary = _summary(res)
+    _check_against_cli(summary, out, cli_reference)
+    ref = _deviations(serial_run[0])
+    got = _deviations(summary)
+    assert got.keys() == ref.keys()
+    for k in ref:
+        assert got[k] == pytest.approx(ref[k], rel=1e-9, abs=1e-12), k
+
+
+@pytest.mark.skipif(shutil.which("mpirun") is None, reason="mpirun missing (openmpi-bin)")
+def test_mpirun_two_ranks(pv_prefix, serial_run, cli_reference, tmp_path):
+    """mpirun -np 2 pvbatch: rank 0 writes one STEP, with the serial run's faces and
+    deviations; each rank fitted some of the faces."""
+    out = tmp_path / "mpi.step"
+    res, sec = run_in_env(
+        pv_prefix, ["mpirun", "-np", "2", "--allow-run-as-root", "--oversubscribe", "pvbatch",
+                    pv_prefix / "examples" / "reconstruct_pvpython.py", SAMPLE, out],
+        timeout=900)
+    print(f"\nmpirun -np 2 pvbatch example: {sec:.1f} s")
+    summary = _summary(res)
+    assert summary["processes"] == 2
+    _check_against_cli(summary, out, cli_reference)
+    ref = _deviations(serial_run[0])
+    got = _deviations(summary)
+    assert got.keys() == ref.keys()
+    for k in ref:
+        # Same fit, other process: equal up to floating-point summation order.
+        assert got[k] == pytest.approx(ref[k], rel=1e-6, abs=1e-9), k
+    # The faces were split: each block says which rank fitted it, and both ranks did.
+    ranks = [b["rank"] for b in summary["blocks"]]
+    assert all(r is not None for r in ranks)
+    assert sorted(set(ranks)) == [0, 1]
+
+
+@pytest.mark.skipif(shutil.which("xvfb-run") is None, reason="xvfb-run missing (xvfb xauth)")
+def test_gui_screenshot_and_step(pv_prefix, cli_reference, tmp_path):
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+    from vtkmodules.vtkIOImage import vtkPNGReader
+
+    script = tmp_path / "gui.py"
+    script.write_text(GUI_SCRIPT)
+    png, step, done = tmp_path / "faces.png", tmp_path / "gui.step", tmp_path / "done"
+    res, sec = run_in_env(
+        pv_prefix, ["timeout", "300", "xvfb-run", "-a", "-s", "-screen 0 1280x1024x24",
+                    "paraview", "--dr", f"--script={script}", "--exit"],
+        timeout=360, MESHCAD_PLUGIN=pv_prefix / "plugins" / "meshcad_plugin.py",
+        MESHCAD_INPUT=SAMPLE, MESHCAD_PNG=png, MESHCAD_STEP=step, MESHCAD_DONE=done)
+    print(f"\nparaview GUI under Xvfb: {sec:.1f} s")
+    assert res.returncode == 0 and done.is_file(), res.stderr[-4000:]
+    # The STEP file: a valid solid with the command line's faces.
+    got, ref = step_figures(step), cli_reference["step"]
+    assert got["valid"] and got["solids"] == 1 and got["faces"] == ref["faces"]
+    # The screenshot: 1024 x 768, not one colour, with the colour map's hues on the faces.
+    assert png.stat().st_size > 10_000
+    reader = vtkPNGReader()
+    reader.SetFileName(str(png))
+    reader.Update()
+    img = reader.GetOutput()
+    nx, ny, _ = img.GetDimensions()
+    assert (nx, ny) == (1024, 768)
+    rgb = vtk_to_numpy(img.GetPointData().GetScalars())[:, :3].astype(int)
+    colours = np.unique(rgb, axis=0)
+    assert len(colours) > 100
+    background = np.bincount(np.ravel_multi_index(rgb.T, (256, 256, 256))).argmax()
+    share_bg = np.mean(np.ravel_multi_index(rgb.T, (256, 256, 256)) == background)
+    assert 0.2 < share_bg < 0.95  # the model covers part of the picture
+    saturated = (rgb.max(axis=1) - rgb.min(axis=1)) > 60
+    assert saturated.mean() > 0.02  # cool-to-warm colours, not grey shading only
+
+
+def test_setup_refuses_a_missing_pvpython(tmp_path):
+    """A wrong --pvpython is exit 2 with one line naming it, and nothing installed."""
+    res = subprocess.run([sys.executable, "-m", "meshcad_vtk.cli", "paraview-setup", "--prefix",
+                          str(tmp_path / "pv"), "--pvpython", str(tmp_path / "no-pvpython")],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2
+    assert "no-pvpython: not found" in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "pv").exists()
