@@ -25,7 +25,6 @@ import json
 import os
 import shutil
 import subprocess
-import sys
 from dataclasses import dataclass, field
 
 from .errors import InputError, MeshcadError

@@ -151,7 +151,7 @@ def test_argparse_rejects_bad_samples(box_vtu, tmp_path):
 
 
 def test_a_failing_face_gives_exit_3_and_the_rest(box_vtu, tmp_path, capsys, monkeypatch):
-    import meshcad_vtk.pipeline as pl
+    import meshcad_vtk.core.model as pl
 
     real = pl.fit_surface
     calls = {"n": 0}

@@ -97,7 +97,7 @@ def test_face_count_and_step_match_the_command_line(run):
     assert count(shape, "SOLID") == count(run["cli"], "SOLID") == 1
     assert count(shape, "FACE") == count(run["cli"], "FACE") == len(rec.faces)
     assert run["writer"].GetFaceCount() == len(rec.faces)
-    assert run["writer"].reconstruction.brep.valid
+    assert run["writer"].brep.valid
 
 
 def test_deviations_equal_the_librarys(run):
@@ -132,7 +132,12 @@ def test_boundary_faces_output(run):
 def test_blocks_rebuild_the_same_brep(run, tmp_path):
     """fit_blocks -> reconstruction_from_blocks: the same faces, surfaces and B-rep."""
     rec = reconstruct(run["path"])
-    back = convert.reconstruction_from_blocks(convert.fit_blocks(rec, samples=2))
+    from meshcad_vtk.core.model import Model
+    from meshcad_vtk.pipeline import Reconstruction
+
+    model = convert.reconstruction_from_blocks(convert.fit_blocks(rec, samples=2))
+    assert type(model) is Model  # the vtk layer stays below the pipeline
+    back = Reconstruction.of(model)
     assert [f.id for f in back.faces] == [f.id for f in rec.faces]
     for a, b in zip(rec.faces, back.faces):
         np.testing.assert_array_equal(a.face.points, b.face.points)
@@ -176,10 +181,12 @@ def test_pieces_split_the_faces_and_merge_to_the_serial_result(run, tmp_path):
     for i in range(n):
         if parts[0].GetBlock(i) is None:
             parts[0].SetBlock(i, parts[1].GetBlock(i))
+    from meshcad_vtk.cad.model import build_brep, write_step
+
     merged = convert.reconstruction_from_blocks(parts[0])
     for a, b in zip(merged.faces, run["rec"].faces):
         assert a.deviation.max_dist == pytest.approx(b.deviation.max_dist, rel=1e-12)
-    assert merged.write_step(tmp_path / "m.step")["faces"] == n
+    assert write_step(merged, build_brep(merged), tmp_path / "m.step")["faces"] == n
 
 
 def test_walton_refine_flags_the_inserted_points(run):
@@ -314,7 +321,7 @@ def test_setters_call_modified_only_on_a_change(cls, prop, default, other, bad):
 
 @pytest.mark.vtk_errors
 def test_a_failing_face_is_a_vtk_error_naming_it(monkeypatch, vtk_messages, tmp_path):
-    import meshcad_vtk.pipeline as pl
+    import meshcad_vtk.core.model as pl
 
     real = pl.fit_surface
     calls = {"n": 0}

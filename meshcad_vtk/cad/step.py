@@ -90,7 +90,7 @@ def write_step_faces(surfaces, path, *, schema="ap214", units="mm", source=""):
     from OCP.TCollection import TCollection_HAsciiString
     from OCP.TopoDS import TopoDS_Compound
 
-    from ..io.write import atomic_path
+    from .._files import atomic_path
 
     if schema not in SCHEMAS:
         raise InputError(f"schema={schema!r} is unknown; choose one of {', '.join(SCHEMAS)}.")
@@ -155,7 +155,7 @@ def write_step(shape, path, *, names=None, schema="ap214", units="mm", source=""
     from OCP.TDocStd import TDocStd_Document
     from OCP.XCAFDoc import XCAFDoc_DocumentTool
 
-    from ..io.write import atomic_path
+    from .._files import atomic_path
     from .brep import count, edge_tolerances
 
     if schema not in SCHEMAS:

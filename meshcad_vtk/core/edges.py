@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InputError
 from .curves import chord_parameters, fit_edge_curve
 
 __all__ = ["Chain", "Piece", "FaceLoops", "EdgePlan", "edge_chains", "curve_samples",
@@ -300,7 +299,6 @@ def plan_edges(faces, uv, periodic, *, degree=3, tolerance=None, chains=None, su
     orders, seams = {}, {}
     for f in faces:
         fchains = [tuple(int(x) for x in c) for cl in f.neighbours.values() for c in cl]
-        local = {int(b): i for i, b in enumerate(f.vertex_index.tolist())}
         face_uv = np.asarray(uv[f.id], dtype=float)
         loops = []
         for loop in f.loops:

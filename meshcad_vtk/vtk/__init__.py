@@ -17,7 +17,7 @@ def reconstruct(mesh, *, displacement=None, scale=1.0, step=None, face_array=Non
     arrays ``deviation`` and ``face_id``, and in field data the B-spline and the face's
     mesh (the layout of :class:`~meshcad_vtk.vtk.filters.FitFaces`;
     :func:`~meshcad_vtk.vtk.convert.reconstruction_from_blocks` turns it back into a
-    :class:`~meshcad_vtk.pipeline.Reconstruction`, for ``write_step``).
+    :class:`~meshcad_vtk.core.model.Model`, for :func:`meshcad_vtk.cad.model.write_step`).
 
     Parameters
     ----------
@@ -28,7 +28,7 @@ def reconstruct(mesh, *, displacement=None, scale=1.0, step=None, face_array=Non
         (times ``scale``); its cell arrays and ``cell_set:NAME`` arrays carry the tags.
     face_array, feature_angle, insertion, level, normals, degree, tolerance,
     control_points, jobs, progress
-        As :func:`meshcad_vtk.pipeline.reconstruct`.
+        As :func:`meshcad_vtk.reconstruct`.
     samples : int, optional
         Samples per triangle edge of the sampled surfaces (default: by face density).
 
@@ -40,17 +40,18 @@ def reconstruct(mesh, *, displacement=None, scale=1.0, step=None, face_array=Non
 
     import pyvista
 
+    from ..core.faces import faces_from_mesh
     from ..core.mesh import FEMesh
+    from ..core.model import check_jobs, check_options, fit_faces
     from ..errors import InputError
-    from ..pipeline import reconstruct as reconstruct_file
-    from ..pipeline import reconstruct_mesh
+    from ..io import read_fe
     from . import convert
 
-    opts = dict(face_array=face_array, feature_angle=feature_angle, insertion=insertion,
-                level=level, normals=normals, degree=degree, tolerance=tolerance,
-                control_points=control_points, jobs=jobs, progress=progress)
+    # Options first, so a typo fails before a long read.
+    check_jobs(jobs)
+    check_options(insertion, normals, degree, tolerance, control_points)
     if isinstance(mesh, (str, os.PathLike)):
-        rec = reconstruct_file(mesh, displacement=displacement, scale=scale, step=step, **opts)
+        mesh = read_fe(mesh, displacement=displacement, scale=scale, step=step)
     else:
         if step is not None:
             raise InputError("step applies to a file; a mesh in memory is one state.")
@@ -65,7 +66,11 @@ def reconstruct(mesh, *, displacement=None, scale=1.0, step=None, face_array=Non
         elif displacement is not None:
             raise InputError("displacement applies to a file or a dataset; an FEMesh is "
                              "already deformed.")
-        rec = reconstruct_mesh(mesh, **opts)
+    faces = faces_from_mesh(mesh, face_array=face_array, feature_angle=feature_angle)
+    rec = fit_faces(faces, mesh, insertion=insertion, level=level, normals=normals,
+                    degree=degree, tolerance=tolerance, control_points=control_points,
+                    jobs=jobs, progress=progress,
+                    options={"face_array": face_array, "feature_angle": feature_angle})
     return pyvista.wrap(convert.fit_blocks(rec, samples=samples))
 
 

@@ -11,7 +11,7 @@
   core :class:`~meshcad_vtk.core.faces.Face` objects.
 - :func:`fit_blocks` / :func:`reconstruction_from_blocks`: the fitted faces, one block per
   face with its B-spline and its mesh in field data, and back to a
-  :class:`~meshcad_vtk.pipeline.Reconstruction` that builds the same B-rep without
+  :class:`~meshcad_vtk.core.model.Model` that builds the same B-rep without
   refitting. The field-data layout is listed in :data:`BLOCK_FIELDS`.
 """
 
@@ -569,7 +569,7 @@ def faces_from_polydata(pd, *, face_array="face_id"):
         :func:`~meshcad_vtk.core.faces.build_faces` of the surface.
     mesh : SurfaceMesh
         The surface as a triangle mesh with the model's source, displacement, scale and
-        diagonal (from the field data when present), for the Reconstruction.
+        diagonal (from the field data when present), for the Model.
     """
     from vtkmodules.util.numpy_support import vtk_to_numpy
     from vtkmodules.vtkCommonDataModel import vtkPolyData
@@ -709,7 +709,7 @@ def fit_blocks(rec, *, samples=None, face_ids=None):
     """The fitted faces as a ``vtkMultiBlockDataSet``, one block per face.
 
     Block ``face_<id>``: the face's surface sampled over its trimmed domain (see
-    :meth:`Reconstruction.sampled`; ``samples`` per triangle edge, default by face
+    :meth:`Model.sampled`; ``samples`` per triangle edge, default by face
     density), point arrays ``deviation`` and ``face_id``, and in field data the
     B-spline, figures, status and the face's own mesh (:data:`BLOCK_FIELDS`). A failed
     face's block has no points, only its field data. The multiblock's own field data hold
@@ -717,7 +717,8 @@ def fit_blocks(rec, *, samples=None, face_ids=None):
 
     Parameters
     ----------
-    rec : Reconstruction
+    rec : Model
+        (or a pipeline Reconstruction, which is one)
     samples : int, optional
     face_ids : sequence of int, optional
         All face ids of the model, when ``rec`` holds only some of them (one process's
@@ -756,10 +757,11 @@ def _as_2d(a, k):
 
 
 def reconstruction_from_blocks(mb):
-    """Rebuild the :class:`~meshcad_vtk.pipeline.Reconstruction` that :func:`fit_blocks`
+    """Rebuild the :class:`~meshcad_vtk.core.model.Model` that :func:`fit_blocks`
     packed: the faces, surfaces, fitted parameters, statuses and figures, and the edge
-    curves (refitted from the faces, deterministically), so that ``build_brep`` /
-    ``write_step`` give the B-rep of the original without refitting any face.
+    curves (refitted from the faces, deterministically), so that
+    :func:`meshcad_vtk.cad.model.build_brep` / ``write_step`` give the B-rep of the
+    original without refitting any face.
 
     Raises
     ------
@@ -774,7 +776,7 @@ def reconstruction_from_blocks(mb):
     from ..core.faces import Face
     from ..core.fit import FitReport
     from ..core.metrics import Deviation
-    from ..pipeline import FaceResult, Reconstruction
+    from ..core.model import FaceResult, Model
 
     if not isinstance(mb, vtkMultiBlockDataSet):
         raise InputError(f"expected the vtkMultiBlockDataSet of FitFaces, got {type(mb).__name__}.")
@@ -852,7 +854,7 @@ def reconstruction_from_blocks(mb):
                        displacement=model.get("displacement"), scale=float(model.get("scale", 1.0)),
                        model_diagonal=model.get("diagonal"))
     chains = edge_chains(faces, tolerance=options.get("tolerance"))
-    return Reconstruction(mesh=mesh, faces=results, options=options, timings={}, chains=chains)
+    return Model(mesh=mesh, faces=results, options=options, timings={}, chains=chains)
 
 
 __all__ = ["polydata", "point_cloud", "multiblock", "unstructured_grid", "fe_mesh",

@@ -4,7 +4,7 @@ and for the ParaView plugin, which only decorates and forwards to them.
     FEReader -> BoundaryFaces -> [WaltonRefine] / FitFaces -> STEPWriter
 
 Each filter is thin: it unpacks its input (:mod:`meshcad_vtk.vtk.convert`), calls the
-library (io, core, pipeline), and packs the result. Options are setters that validate
+library (io, core, and cad in the writer), and packs the result. Options are setters that validate
 (raising :class:`~meshcad_vtk.errors.InputError`) and call ``Modified()`` only when the
 value changes. Problems reach the user as VTK errors through ``vtkOutputWindow`` (ParaView's
 Output Messages) naming the file or the face and the reason; library warnings become VTK
@@ -378,7 +378,7 @@ def _check_level(level):
 # --------------------------------------------------------------------------------------
 class WaltonRefine(_Algorithm):
     """Faces (polydata with ``face_id``) -> each face's nodes and inserted points, as
-    :func:`meshcad_vtk.pipeline.fit_face` fits them (Walton insertion with jet normals,
+    :func:`meshcad_vtk.core.model.fit_face` fits them (Walton insertion with jet normals,
     one Loop step, or the nodes only).
 
     Output: a point cloud (one vertex cell per point) with point arrays ``inserted``
@@ -409,7 +409,7 @@ class WaltonRefine(_Algorithm):
         return self._level
 
     def RequestData(self, request, in_info, out_info):
-        from ..pipeline import face_points
+        from ..core.model import face_points
 
         inp = vtkPolyData.GetData(in_info[0], 0)
         ok, got = self._call(convert.faces_from_polydata, inp)
@@ -451,7 +451,7 @@ class FitFaces(_Algorithm):
     faces, a ``vtkMultiBlockDataSet`` with one block per face named ``face_<id>``.
 
     The faces are rebuilt from the polydata (:func:`convert.faces_from_polydata`) and
-    fitted by :func:`meshcad_vtk.pipeline.reconstruct_faces`, as the command line fits
+    fitted by :func:`meshcad_vtk.core.model.fit_faces`, as the command line fits
     them (edge curves first, each face fitted to its own). Each block is the face's
     surface sampled over its trimmed domain (Resolution samples per triangle edge) with
     point arrays ``deviation`` and ``face_id``; its field data hold the B-spline, the
@@ -477,7 +477,7 @@ class FitFaces(_Algorithm):
         self._control_points = 0
         self._resolution = 0
         self._jobs = 1
-        self.reconstruction = None  # the last Reconstruction (this process's faces)
+        self.reconstruction = None  # the last core Model (this process's faces)
 
     def SetInsertion(self, method):
         self._set("_insertion", _check_choice(method, INSERT_METHODS, "Insertion"))
@@ -546,7 +546,7 @@ class FitFaces(_Algorithm):
 
     def _fit(self, inp, piece, pieces):
         from ..core.edges import edge_chains
-        from ..pipeline import reconstruct_faces
+        from ..core.model import fit_faces
 
         faces, mesh = convert.faces_from_polydata(inp)
         tolerance = self._tolerance or None
@@ -559,9 +559,9 @@ class FitFaces(_Algorithm):
         if pieces > 1:
             # Edge curves from all faces, so that this share is fitted as in the whole.
             chains = edge_chains(faces, tolerance=tolerance)
-            rec = reconstruct_faces(faces[piece::pieces], mesh, chains=chains, **kw)
+            rec = fit_faces(faces[piece::pieces], mesh, chains=chains, **kw)
         else:
-            rec = reconstruct_faces(faces, mesh, **kw)
+            rec = fit_faces(faces, mesh, **kw)
         self.reconstruction = rec
         for fr in rec.failed:
             self._error(f"face {fr.id}{_label(fr)}: fit failed: {fr.reason}")
@@ -580,7 +580,7 @@ class FitFaces(_Algorithm):
 # --------------------------------------------------------------------------------------
 class STEPWriter(_Algorithm):
     """FitFaces' multiblock -> a STEP file (a sink: no output), through
-    :meth:`meshcad_vtk.pipeline.Reconstruction.write_step`: the faces and surfaces are
+    :func:`meshcad_vtk.cad.model.write_step`: the faces and surfaces are
     rebuilt from the blocks' field data (no refit), trimmed by the shared edge curves,
     sewn into solids, and written atomically; the file is read back and its face count
     checked. A face the kernel cannot build is reported as a VTK error (face and reason)
@@ -599,7 +599,8 @@ class STEPWriter(_Algorithm):
         self._schema = "ap214"
         self._units = "mm"
         self._written = None
-        self.reconstruction = None
+        self.reconstruction = None  # the core Model rebuilt from the blocks
+        self.brep = None  # and its B-rep (meshcad_vtk.cad.brep.BRep)
 
     def SetFileName(self, name):
         name = os.fspath(name) if isinstance(name, os.PathLike) else name
@@ -680,15 +681,18 @@ class STEPWriter(_Algorithm):
             self._error("no face was fitted, so there is no B-rep to write.")
             return 0
         self._progress(0.1, "B-rep")
-        ok, _ = self._call(rec.build_brep)
+        from ..cad.model import build_brep, write_step  # OCCT only when writing
+
+        ok, brep = self._call(build_brep, rec)
         if not ok:
             return 0
+        self.brep = brep
         for fr in rec.faces:
             if not fr.ok and fr.id not in failed_before:
                 self._error(f"face {fr.id}{_label(fr)}: the B-rep face failed and is left "
                             f"out: {fr.reason}")
         self._progress(0.8, "STEP")
-        ok, step = self._call(rec.write_step, self._file_name, schema=self._schema,
+        ok, step = self._call(write_step, rec, brep, self._file_name, schema=self._schema,
                               units=self._units)
         if not ok:
             return 0
