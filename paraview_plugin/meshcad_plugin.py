@@ -39,6 +39,10 @@ def _auto(value):
     return "" if value in (None, AUTO) else value
 
 
+#: The "no array" entry of the displacement list.
+NONE = "(none)"
+
+
 def _text(value):
     """A string property's value as the filter wants it (ParaView sends None for "")."""
     return "" if value is None else value
@@ -120,7 +124,27 @@ class MeshcadFEReader(_filters.FEReader):
 @smdomain.datatype(dataTypes=["vtkDataSet"], composite_data_supported=False)
 @smdomain.xml('<InputArrayDomain name="cell_arrays" attribute_type="cell" '
               'number_of_components="1" optional="1"/>')
+@smdomain.xml('<InputArrayDomain name="vector_point_arrays" attribute_type="point" '
+              'number_of_components="3" optional="1"/>')
 class MeshcadBoundaryFaces(_filters.BoundaryFaces):
+    @smproperty.stringvector(name="Displacement", default_values=NONE)
+    @smdomain.xml(f'<ArrayListDomain name="array_list" attribute_type="Vectors" '
+                  f'input_domain_name="vector_point_arrays" none_string="{NONE}">'
+                  f'<RequiredProperties><Property name="Input" function="Input"/>'
+                  f'</RequiredProperties></ArrayListDomain>')
+    @_doc("Displacement field of the input (a 3-component point array) to add to the "
+          "points, times Scale: for results opened with ParaView's own readers. (none): "
+          "the points as they are (the meshcad reader's output is already deformed).")
+    def SetDisplacement(self, name):
+        name = _text(name)
+        return super().SetDisplacement("" if name == NONE else name)
+
+    @smproperty.doublevector(name="Scale", default_values=1.0)
+    @smdomain.doublerange(min=0.0)
+    @_doc("Factor on the displacement field (> 0).")
+    def SetScale(self, scale):
+        return super().SetScale(scale)
+
     @smproperty.stringvector(name="FaceArray", default_values=AUTO)
     @smdomain.xml(f'<ArrayListDomain name="array_list" attribute_type="Scalars" '
                   f'input_domain_name="cell_arrays" none_string="{AUTO}"><RequiredProperties>'

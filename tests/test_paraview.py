@@ -52,6 +52,7 @@ for text in get_plugin_xmls(module):
                 "info": p.get("information_only"), "si_class": p.get("si_class"),
                 "doc": (p.findtext("Documentation") or "").strip(),
                 "domains": {d.tag: dict(d.attrib) for d in p if d.tag.endswith("Domain")},
+                "input_arrays": sorted(d.get("name") for d in p if d.tag == "InputArrayDomain"),
                 "strings": [s.get("value") for s in p.iter("String")],
                 "hints": [dict(h.attrib, tag=h.tag) for hs in p.iter("Hints") for h in hs]}
     hints = proxy.find("Hints")
@@ -86,6 +87,7 @@ out["xmax_by_time"] = [bounds[t][1] for t in out["timesteps"]]
 faces = simple.MeshcadBoundaryFaces(Input=reader)
 faces.UpdatePipeline(out["timesteps"][-1])
 out["face_array_list"] = strings(faces, "FaceArray", "array_list")
+out["displacement_array_list"] = strings(faces, "Displacement", "array_list")
 fit = simple.MeshcadFitFaces(Input=faces)
 fit.UpdatePipeline(out["timesteps"][-1])
 out["defaults"] = {}
@@ -350,12 +352,18 @@ def test_panel_xml_filters(probe):
     px = probe["proxies"]
     bf = px["MeshcadBoundaryFaces"]["properties"]
     assert bf["Input"]["domains"]["DataTypeDomain"]["composite_data_supported"] == "0"
-    assert bf["Input"]["domains"]["InputArrayDomain"]["attribute_type"] == "cell"
+    assert bf["Input"]["input_arrays"] == ["cell_arrays", "vector_point_arrays"]
     assert bf["FaceArray"]["domains"]["ArrayListDomain"]["none_string"] == "(auto)"
+    # The displacement is picked from the input's 3-component point arrays.
+    dom = bf["Displacement"]["domains"]["ArrayListDomain"]
+    assert dom["input_domain_name"] == "vector_point_arrays" and dom["none_string"] == "(none)"
+    assert probe["displacement_array_list"][0] == "(none)" and "U" in probe["displacement_array_list"]
+    assert bf["Scale"]["domains"]["DoubleRangeDomain"]["min"] == "0.0"
     assert "BooleanDomain" in bf["CurvatureSplit"]["domains"]
     assert probe["face_array_list"][0] == "(auto)"
     assert probe["defaults"]["MeshcadBoundaryFaces"] == {
-        "FaceArray": "(auto)", "FeatureAngle": 30.0, "CurvatureSplit": 1}
+        "Displacement": "(none)", "Scale": 1.0, "FaceArray": "(auto)", "FeatureAngle": 30.0,
+        "CurvatureSplit": 1}
     for name in ("MeshcadWaltonRefine", "MeshcadFitFaces"):
         assert px[name]["properties"]["Insertion"]["strings"] == ["walton", "loop", "none"]
     assert probe["defaults"]["MeshcadWaltonRefine"] == {"Insertion": "walton"}

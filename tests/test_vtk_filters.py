@@ -430,3 +430,35 @@ def test_notebook_reconstruct_from_a_file_a_mesh_and_a_dataset(run):
         assert "deviation" in mb[0].point_data
     with pytest.raises(InputError, match="file name, an FEMesh or a pyvista"):
         nb_reconstruct(42)
+
+
+def test_boundary_faces_applies_a_displacement_array(tmp_path):
+    """Input from ParaView's own readers is undeformed, with the displacement as a point
+    array: BoundaryFaces adds it (times Scale); the faces equal the deformed reader's."""
+    from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridReader
+
+    from meshcad_vtk.errors import InputError
+    from meshcad_vtk.vtk.filters import BoundaryFaces, FEReader
+
+    src = os.path.join(DATA, "l_bracket_tet4.vtu")
+    plain = vtkXMLUnstructuredGridReader()  # VTK's reader: coordinates as in the file
+    plain.SetFileName(src)
+    bf = BoundaryFaces()
+    bf.SetInputConnection(plain.GetOutputPort())
+    bf.SetDisplacement("U")
+    bf.SetScale(2.0)
+    bf.Update()
+    ours = FEReader()
+    ours.SetFileName(src)
+    ours.SetScale(2.0)
+    ref = BoundaryFaces()
+    ref.SetInputConnection(ours.GetOutputPort())
+    ref.Update()
+    a = vtk_to_numpy(bf.GetOutputDataObject(0).GetPoints().GetData())
+    b = vtk_to_numpy(ref.GetOutputDataObject(0).GetPoints().GetData())
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-9)
+    fa = vtk_to_numpy(bf.GetOutputDataObject(0).GetCellData().GetArray("face_id"))
+    fb = vtk_to_numpy(ref.GetOutputDataObject(0).GetCellData().GetArray("face_id"))
+    np.testing.assert_array_equal(fa, fb)
+    with pytest.raises(InputError, match="Scale"):
+        bf.SetScale(0.0)

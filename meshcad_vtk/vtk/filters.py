@@ -303,7 +303,8 @@ class BoundaryFaces(_Algorithm):
     (see :func:`convert.boundary_polydata`).
 
     Properties: FaceArray (str, "" = auto), FeatureAngle (degrees in (0, 180), default
-    30), CurvatureSplit (bool, default True).
+    30), CurvatureSplit (bool, default True), Displacement (a point array to add, "" =
+    none) and Scale (its factor, > 0, default 1).
     """
 
     def __init__(self):
@@ -312,6 +313,23 @@ class BoundaryFaces(_Algorithm):
         self._face_array = ""
         self._feature_angle = DEFAULT_FEATURE_ANGLE
         self._curvature_split = True
+        self._displacement = ""
+        self._scale = 1.0
+
+    def SetDisplacement(self, name):
+        """A 3-component point array of the input to add to its points (times Scale), for
+        input from ParaView's own readers (undeformed points with a displacement field).
+        "" (default): the points as they are (FEReader's output is already deformed)."""
+        self._set("_displacement", _check_str(name, "Displacement"))
+
+    def GetDisplacement(self):
+        return self._displacement
+
+    def SetScale(self, scale):
+        self._set("_scale", _check_real(scale, "Scale", lo=0.0, lo_open=True))
+
+    def GetScale(self):
+        return self._scale
 
     def SetFaceArray(self, name):
         self._set("_face_array", _check_str(name, "FaceArray"))
@@ -348,7 +366,7 @@ class BoundaryFaces(_Algorithm):
         from ..core.boundary import boundary_surface
         from ..core.faces import partition
 
-        mesh = convert.fe_mesh(inp)
+        mesh = convert.fe_mesh(inp, displacement=self._displacement or None, scale=self._scale)
         boundary = boundary_surface(mesh)
         self._progress(0.3, "faces")
         labels, names = partition(boundary, mesh, face_array=self._face_array or None,
