@@ -6,7 +6,8 @@ import pytest
 from meshcad_vtk import fit_surface
 from meshcad_vtk.cad.occ import (evaluate_occ_surface, knots_and_multiplicities, to_occ_curve,
                                  to_occ_surface)
-from meshcad_vtk.cad.step import count_faces, read_step, write_step_faces
+from meshcad_vtk.cad.brep import count
+from meshcad_vtk.cad.step import read_step, write_step
 from meshcad_vtk.core.bspline import BSplineSurface, clamped_knots, periodic_knots
 from meshcad_vtk.core.curves import interpolate_curve
 from meshcad_vtk.errors import InputError
@@ -59,28 +60,44 @@ def test_occ_curve_evaluates_like_ours(closed):
     np.testing.assert_allclose(occ, c.evaluate(u), atol=1e-12)
 
 
+def untrimmed(surfaces):
+    """A compound of whole-domain faces on our surfaces."""
+    from OCP.BRep import BRep_Builder
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace
+    from OCP.TopoDS import TopoDS_Compound
+
+    builder, compound = BRep_Builder(), TopoDS_Compound()
+    builder.MakeCompound(compound)
+    for s in surfaces:
+        mk = BRepBuilderAPI_MakeFace(to_occ_surface(s), 1e-7)
+        assert mk.IsDone()
+        builder.Add(compound, mk.Face())
+    return compound
+
+
 @pytest.mark.parametrize("schema", ["ap214", "ap242"])
 def test_step_round_trip_keeps_every_face(tmp_path, schema):
     rng = np.random.default_rng(2)
     pts = rng.random((300, 3))
     pts[:, 2] = 0.2 * pts[:, 0] * pts[:, 1]
-    faces = [fit_surface(pts, size=5), periodic_surface()]
+    faces = untrimmed([fit_surface(pts, size=5), periodic_surface()])
     path = tmp_path / "faces.step"
-    assert write_step_faces(faces, path, schema=schema, source="part.vtu") == 2
+    assert write_step(faces, path, schema=schema, source="part.vtu")["faces"] == 2
     text = path.read_text(errors="replace")
     assert "meshcad" in text and ("AUTOMOTIVE_DESIGN" in text or "AP242" in text.upper())
-    assert count_faces(read_step(path)) == 2
+    assert count(read_step(path), "FACE") == 2
     assert "part.vtu" in text and ".MILLI." in text
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".meshcad-")]
     metres = tmp_path / "m.step"
-    write_step_faces(faces, metres, schema=schema, units="m")
+    write_step(faces, metres, schema=schema, units="m")
     assert ".MILLI." not in metres.read_text(errors="replace")
 
 
 def test_step_options_are_validated(tmp_path):
+    one = untrimmed([periodic_surface()])
     with pytest.raises(InputError, match="schema"):
-        write_step_faces([periodic_surface()], tmp_path / "a.step", schema="ap203x")
+        write_step(one, tmp_path / "a.step", schema="ap203x")
     with pytest.raises(InputError, match="units"):
-        write_step_faces([periodic_surface()], tmp_path / "a.step", units="furlong")
-    with pytest.raises(InputError, match="No surfaces"):
-        write_step_faces([], tmp_path / "a.step")
+        write_step(one, tmp_path / "a.step", units="furlong")
+    with pytest.raises(InputError, match="no faces"):
+        write_step(untrimmed([]), tmp_path / "a.step")

@@ -173,7 +173,8 @@ def step_figures(path):
     from OCP.TopAbs import TopAbs_SOLID
     from OCP.TopExp import TopExp_Explorer
 
-    from meshcad_vtk.cad.step import count_faces, read_step
+    from meshcad_vtk.cad.brep import count
+    from meshcad_vtk.cad.step import read_step
 
     shape = read_step(path)
     solids = 0
@@ -184,7 +185,7 @@ def step_figures(path):
     props = GProp_GProps()
     BRepGProp.VolumeProperties_s(shape, props)
     return {"valid": bool(BRepCheck_Analyzer(shape).IsValid()), "solids": solids,
-            "faces": count_faces(shape), "volume": props.Mass()}
+            "faces": count(shape, "FACE"), "volume": props.Mass()}
 
 
 @pytest.fixture(scope="session")
