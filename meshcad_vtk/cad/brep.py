@@ -212,7 +212,7 @@ def _to_occ_curve2d(spline):
     from OCP.TColgp import TColgp_Array1OfPnt2d
     from OCP.TColStd import TColStd_Array1OfInteger, TColStd_Array1OfReal
 
-    from .occ import knots_and_multiplicities
+    from .occ import _array1, knots_and_multiplicities
 
     c = np.asarray(spline.c, dtype=float)
     k = int(spline.k)
@@ -220,13 +220,8 @@ def _to_occ_curve2d(spline):
     poles = TColgp_Array1OfPnt2d(1, len(c))
     for i, q in enumerate(c):
         poles.SetValue(i + 1, gp_Pnt2d(float(q[0]), float(q[1])))
-    kn = TColStd_Array1OfReal(1, len(knots))
-    for i, x in enumerate(knots):
-        kn.SetValue(i + 1, float(x))
-    mu = TColStd_Array1OfInteger(1, len(mults))
-    for i, m in enumerate(mults):
-        mu.SetValue(i + 1, int(m))
-    return Geom2d_BSplineCurve(poles, kn, mu, k, False)
+    return Geom2d_BSplineCurve(poles, _array1(knots.tolist(), TColStd_Array1OfReal),
+                               _array1([int(m) for m in mults], TColStd_Array1OfInteger), k, False)
 
 
 def _piece_uv(b, piece, surface, node_uv, periodic):
@@ -240,7 +235,7 @@ def _piece_uv(b, piece, surface, node_uv, periodic):
     ch = b.plan.chains[piece.chain]
     t0, t1 = b.plan.piece_range(piece)
     p = ch.params
-    nuv = np.array([node_uv[i] for i in ch.key], dtype=float)
+    nuv = node_uv[np.asarray(ch.key, dtype=np.int64)]
     if periodic:
         nuv[:, 0] = np.unwrap(nuv[:, 0] * 2 * np.pi) / (2 * np.pi)
     if ch.closed:
@@ -326,7 +321,9 @@ def _make_face(b, face, surface, uv, floops):
     gsurf = to_occ_surface(surface)
     periodic = bool(surface.periodic[0])
     sense = _orientation_in_uv(face, uv, periodic)
-    node_uv = dict(zip(face.vertex_index.tolist(), uv))
+    # The face's fitted (u, v) by Boundary point index (chains hold Boundary indices).
+    node_uv = np.full((int(face.vertex_index.max()) + 1, 2), np.nan)
+    node_uv[face.vertex_index] = uv
     loc = TopLoc_Location()
 
     def flipped(pcs):

@@ -196,11 +196,12 @@ def edge_chains(faces, *, degree=3, tolerance=None):
     """
     from .fit import DEFAULT_RELATIVE_TOLERANCE
 
-    gpts = {}
+    # Boundary points by their Boundary index (faces share their border nodes).
+    n = 1 + max((int(f.vertex_index.max()) for f in faces if len(f.vertex_index)), default=-1)
+    gpts = np.zeros((n, 3))
     face_tol = {}
     for f in faces:
-        for i, p in zip(f.vertex_index.tolist(), f.points):
-            gpts[i] = p
+        gpts[f.vertex_index] = f.points
         diag = float(np.linalg.norm(f.points.max(0) - f.points.min(0)))
         face_tol[f.id] = tolerance if tolerance is not None else DEFAULT_RELATIVE_TOLERANCE * diag
     chain_tol = {}
@@ -211,7 +212,7 @@ def edge_chains(faces, *, degree=3, tolerance=None):
                 chain_tol[key] = min(chain_tol.get(key, np.inf), face_tol[f.id])
     chains = {}
     for key, tol in chain_tol.items():
-        pts = np.array([gpts[i] for i in key])
+        pts = gpts[np.asarray(key, dtype=np.int64)]
         curve = fit_edge_curve(pts, degree=degree, tolerance=CURVE_SHARE * tol if tol > 0 else None)
         chains[key] = Chain(key=key, points=pts, closed=key[0] == key[-1], curve=curve,
                             params=chord_parameters(pts))

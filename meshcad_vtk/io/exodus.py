@@ -325,6 +325,30 @@ def _check_classic_length(path: Path) -> None:
                             f"header describes {end}")
 
 
+def _with_dataset(path: Path, read):
+    """``read(nc)`` on the open netCDF file, with every failure as a MeshReadError naming
+    the file (netCDF4 missing, not netCDF, a truncated classic file, a netCDF error)."""
+    try:
+        import netCDF4
+    except ImportError as exc:
+        raise MeshReadError(
+            f"{path}: reading Exodus II needs the 'netCDF4' package, which is not installed "
+            "(pip install netCDF4; Debian: apt install python3-netcdf4)"
+        ) from exc
+    try:
+        with netCDF4.Dataset(str(path), "r") as nc:
+            if nc.file_format.startswith("NETCDF3"):
+                _check_classic_length(path)
+            return read(nc)
+    except MeshcadError:
+        raise
+    except Exception as exc:  # noqa: BLE001 -- netCDF raises OSError, RuntimeError, ...
+        raise MeshReadError(
+            f"{path}: not a readable Exodus II file ({describe(exc)}); it is corrupt, "
+            "truncated or not netCDF"
+        ) from exc
+
+
 def read_exodus(path: Path, step=None) -> RawMesh:
     """Read one time step of an Exodus II file.
 
@@ -355,25 +379,7 @@ def read_exodus(path: Path, step=None) -> RawMesh:
     InputError
         ``step`` out of range.
     """
-    try:
-        import netCDF4
-    except ImportError as exc:
-        raise MeshReadError(
-            f"{path}: reading Exodus II needs the 'netCDF4' package, which is not installed "
-            "(pip install netCDF4; Debian: apt install python3-netcdf4)"
-        ) from exc
-    try:
-        with netCDF4.Dataset(str(path), "r") as nc:
-            if nc.file_format.startswith("NETCDF3"):
-                _check_classic_length(path)
-            return _read(nc, path, step)
-    except MeshcadError:
-        raise
-    except Exception as exc:  # noqa: BLE001 -- netCDF raises OSError, RuntimeError, ...
-        raise MeshReadError(
-            f"{path}: not a readable Exodus II file ({describe(exc)}); it is corrupt, "
-            "truncated or not netCDF"
-        ) from exc
+    return _with_dataset(path, lambda nc: _read(nc, path, step))
 
 
 def _read(nc, path: Path, step) -> RawMesh:
@@ -524,26 +530,12 @@ def exodus_times(path: Path) -> list:
     MeshReadError
         Not a netCDF/Exodus II file, or netCDF4 missing.
     """
-    try:
-        import netCDF4
-    except ImportError as exc:
-        raise MeshReadError(
-            f"{path}: reading Exodus II needs the 'netCDF4' package, which is not installed "
-            "(pip install netCDF4; Debian: apt install python3-netcdf4)"
-        ) from exc
-    try:
-        with netCDF4.Dataset(str(path), "r") as nc:
-            if nc.file_format.startswith("NETCDF3"):
-                _check_classic_length(path)
-            n_steps = _dim(nc, "time_step")
-            if n_steps == 0 or "time_whole" not in nc.variables:
-                return [None] * n_steps
-            t = _floats(nc.variables["time_whole"])[:n_steps]
-            return [float(x) if np.isfinite(x) else None for x in t]
-    except MeshcadError:
-        raise
-    except Exception as exc:  # noqa: BLE001 -- netCDF raises OSError, RuntimeError, ...
-        raise MeshReadError(
-            f"{path}: not a readable Exodus II file ({describe(exc)}); it is corrupt, "
-            "truncated or not netCDF"
-        ) from exc
+    return _with_dataset(path, _times)
+
+
+def _times(nc) -> list:
+    n_steps = _dim(nc, "time_step")
+    if n_steps == 0 or "time_whole" not in nc.variables:
+        return [None] * n_steps
+    t = _floats(nc.variables["time_whole"])[:n_steps]
+    return [float(x) if np.isfinite(x) else None for x in t]

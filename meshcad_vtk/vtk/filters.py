@@ -147,10 +147,29 @@ def _output(cls, out_info):
     return cls.GetData(out_info, 0)
 
 
+class _Displacement:
+    """The Displacement (point field name) and Scale (> 0) options of a filter that
+    deforms: FEReader ("" = detect the file's field) and BoundaryFaces ("" = none: its
+    input is taken as shown; a name adds that point array of the input, for meshes
+    opened by ParaView's own readers)."""
+
+    def SetDisplacement(self, name):
+        self._set("_displacement", _check_str(name, "Displacement"))
+
+    def GetDisplacement(self):
+        return self._displacement
+
+    def SetScale(self, scale):
+        self._set("_scale", _check_real(scale, "Scale", lo=0.0, lo_open=True))
+
+    def GetScale(self):
+        return self._scale
+
+
 # --------------------------------------------------------------------------------------
 # FEReader
 # --------------------------------------------------------------------------------------
-class FEReader(_Algorithm):
+class FEReader(_Displacement, _Algorithm):
     """FE result file -> ``vtkUnstructuredGrid`` (deformed), through
     :func:`meshcad_vtk.io.read_fe`: .vtu/.vtk, .msh, .inp, .med, .xdmf (time series),
     .frd, Exodus II.
@@ -187,18 +206,6 @@ class FEReader(_Algorithm):
 
     def GetFileName(self):
         return self._file_name
-
-    def SetDisplacement(self, name):
-        self._set("_displacement", _check_str(name, "Displacement"))
-
-    def GetDisplacement(self):
-        return self._displacement
-
-    def SetScale(self, scale):
-        self._set("_scale", _check_real(scale, "Scale", lo=0.0, lo_open=True))
-
-    def GetScale(self):
-        return self._scale
 
     def GetTimeSteps(self):
         """The step times of the file (after the pipeline's information pass)."""
@@ -289,7 +296,7 @@ def _quiet_read(read_fe, path):
 # --------------------------------------------------------------------------------------
 # BoundaryFaces
 # --------------------------------------------------------------------------------------
-class BoundaryFaces(_Algorithm):
+class BoundaryFaces(_Displacement, _Algorithm):
     """Volume or shell mesh (any ``vtkDataSet``) -> its boundary triangles with CAD face
     ids (``vtkPolyData``), through :mod:`meshcad_vtk.core.faces`.
 
@@ -315,21 +322,6 @@ class BoundaryFaces(_Algorithm):
         self._curvature_split = True
         self._displacement = ""
         self._scale = 1.0
-
-    def SetDisplacement(self, name):
-        """A 3-component point array of the input to add to its points (times Scale), for
-        input from ParaView's own readers (undeformed points with a displacement field).
-        "" (default): the points as they are (FEReader's output is already deformed)."""
-        self._set("_displacement", _check_str(name, "Displacement"))
-
-    def GetDisplacement(self):
-        return self._displacement
-
-    def SetScale(self, scale):
-        self._set("_scale", _check_real(scale, "Scale", lo=0.0, lo_open=True))
-
-    def GetScale(self):
-        return self._scale
 
     def SetFaceArray(self, name):
         self._set("_face_array", _check_str(name, "FaceArray"))
