@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import KernelError
-from .occ import to_occ_curve, to_occ_surface
+from .occ import _ocp, to_occ_curve, to_occ_surface
 
 
 @dataclass
@@ -58,15 +58,6 @@ class BRep:
     problems: list = field(default_factory=list)
     faces_built: dict = field(default_factory=dict)
     free_edges: int = 0
-
-
-def _occ():
-    try:
-        from OCP import BRepBuilderAPI, BRepLib, ShapeFix, TopoDS  # noqa: F401
-    except ImportError as exc:  # pragma: no cover - depends on the install
-        raise KernelError(
-            "OpenCASCADE (OCP) is not installed: pip install 'meshcad-vtk[cad]' "
-            f"(cadquery-ocp-novtk) ({exc}).") from exc
 
 
 def _pnt(p):
@@ -457,7 +448,7 @@ def build_brep(items, plan, *, precision):
     -------
     BRep
     """
-    _occ()
+    _ocp()  # a clear KernelError when OCP is missing
     from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeSolid, BRepBuilderAPI_Sewing
     from OCP.BRepCheck import BRepCheck_Analyzer
     from OCP.BRepGProp import BRepGProp
