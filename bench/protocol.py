@@ -21,8 +21,9 @@ from scipy.spatial import Delaunay
 
 from datasets import wave_surface
 from meshcad_vtk import fit_surface
-from meshcad_vtk.core.normals import quadric_normals
-from meshcad_vtk.core.walton import insert_points, vertex_normals
+from meshcad_vtk.core.topology.normals import quadric_normals
+from meshcad_vtk.core.insertion.walton import insert_points
+from meshcad_vtk.core.topology.normals import vertex_normals
 
 #: The methods compared: insertion, and the node normals Walton uses.
 METHODS = {
@@ -64,7 +65,7 @@ def fit_method(points, triangles, method, *, size=None, paper=False):
     # Loop moves the nodes off the triangles' corners: it is fitted as a point cloud.
     tri = None if insertion == "loop" else triangles
     if paper:
-        from meshcad_vtk.core.param import plane_parametrization
+        from meshcad_vtk.core.fitting.param import plane_parametrization
 
         return fit_surface(pts, size=size, lm_iterations=0,
                            parametrization=plane_parametrization(pts)), len(pts)
@@ -97,7 +98,7 @@ def score(surf, mesh, diagonal, n=120, samples=4):
     the fit. Fit -> exact: the fit sampled over the face (the mesh triangles mapped to the
     fit's (u, v)), area-weighted, each sample's exact distance by Newton.
     """
-    from meshcad_vtk.core.metrics import subtriangle_rule
+    from meshcad_vtk.core.fitting.metrics import subtriangle_rule
 
     pts, tri = mesh
     g = (np.arange(n) + 0.5) / n

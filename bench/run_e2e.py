@@ -214,7 +214,7 @@ def run_peer(path, workdir, *, timeout):
 
 def mesh_counts(path):
     """(linear boundary triangles meshcad sees, volume cells) of an FE result."""
-    from meshcad_vtk.core.boundary import boundary_surface
+    from meshcad_vtk.core.topology.boundary import boundary_surface
     from meshcad_vtk.io import read_fe
 
     mesh = read_fe(path)

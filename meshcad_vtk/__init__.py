@@ -12,9 +12,9 @@ The public API::
 """
 
 from ._version import __version__
-from .core.bspline import BSplineSurface
-from .core.fit import FitReport, fit_surface
-from .core.mesh import FEMesh
+from .core.spline.bspline import BSplineSurface
+from .core.fitting.fit import FitReport, fit_surface
+from .core.topology.mesh import FEMesh
 from .errors import (
     FieldError,
     FitError,
@@ -45,7 +45,7 @@ def __getattr__(name):
 
         return getattr(pipeline, name)
     if name in ("faces_from_mesh", "Face"):
-        from .core import faces
+        from .core.topology import faces
 
         return getattr(faces, name)
     raise AttributeError(f"module 'meshcad_vtk' has no attribute {name!r}")

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._version import __version__
-from .core.faces import DEFAULT_FEATURE_ANGLE, faces_from_mesh
+from .core.topology.faces import DEFAULT_FEATURE_ANGLE, faces_from_mesh
 # FaceResult, fit_face and face_points are re-exported: the pipeline's public names.
 from .core.model import (FaceResult, Model, check_jobs, check_options, face_points,  # noqa: F401
                          fit_face, fit_faces, mesh_volume)

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from meshcad_vtk.core.boundary import boundary_surface, unique_rows
-from meshcad_vtk.core.mesh import FEMesh
+from meshcad_vtk.core.topology.boundary import boundary_surface, unique_rows
+from meshcad_vtk.core.topology.mesh import FEMesh
 from meshcad_vtk.errors import MeshTopologyError
 
 # ---------------------------------------------------------------------------------------

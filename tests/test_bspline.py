@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.interpolate import BSpline
 
-from meshcad_vtk.core.bspline import (
+from meshcad_vtk.core.spline.bspline import (
     BSplineSurface, basis_functions, check_knots, clamped_knots, periodic_knots,
 )
 from meshcad_vtk.errors import InputError

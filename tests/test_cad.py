@@ -8,8 +8,8 @@ from meshcad_vtk.cad.occ import (evaluate_occ_surface, knots_and_multiplicities,
                                  to_occ_surface)
 from meshcad_vtk.cad.brep import count
 from meshcad_vtk.cad.step import read_step, write_step
-from meshcad_vtk.core.bspline import BSplineSurface, clamped_knots, periodic_knots
-from meshcad_vtk.core.curves import interpolate_curve
+from meshcad_vtk.core.spline.bspline import BSplineSurface, clamped_knots, periodic_knots
+from meshcad_vtk.core.spline.curves import interpolate_curve
 from meshcad_vtk.errors import InputError
 
 

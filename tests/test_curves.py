@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from meshcad_vtk.core.curves import (
+from meshcad_vtk.core.spline.curves import (
     DENSE_CHAIN,
     BSplineCurve,
     approximate_curve,

@@ -25,9 +25,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from meshcad_vtk.core.geometry import TriangleMesh
-from meshcad_vtk.core.bspline import BSplineSurface
-from meshcad_vtk.core.faces import faces_from_mesh
+from meshcad_vtk.core.topology.geometry import TriangleMesh
+from meshcad_vtk.core.spline.bspline import BSplineSurface
+from meshcad_vtk.core.topology.faces import faces_from_mesh
 from meshcad_vtk.io import read_fe
 from meshcad_vtk.pipeline import reconstruct
 

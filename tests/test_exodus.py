@@ -15,7 +15,7 @@ import pytest
 
 netCDF4 = pytest.importorskip("netCDF4")
 
-from meshcad_vtk.core.faces import faces_from_mesh  # noqa: E402
+from meshcad_vtk.core.topology.faces import faces_from_mesh  # noqa: E402
 from meshcad_vtk.errors import (  # noqa: E402
     FieldError,
     InputError,

@@ -5,10 +5,10 @@ import warnings
 import numpy as np
 import pytest
 
-from meshcad_vtk.core.boundary import boundary_surface
-from meshcad_vtk.core.faces import (FREE_BORDER, build_faces, corner_vertices,
+from meshcad_vtk.core.topology.boundary import boundary_surface
+from meshcad_vtk.core.topology.faces import (FREE_BORDER, build_faces, corner_vertices,
                                     faces_from_mesh, partition)
-from meshcad_vtk.core.mesh import FEMesh
+from meshcad_vtk.core.topology.mesh import FEMesh
 from meshcad_vtk.errors import InputError, MeshcadWarning
 from test_boundary import (HEX_EDGES, TET_EDGES, add_nodes, box_grid, hex_to_tets,
                            triangle_normals, tube_mesh)

@@ -6,7 +6,7 @@ import pytest
 from scipy.spatial import Delaunay
 
 from meshcad_vtk import fit_surface
-from meshcad_vtk.core.param import distortion, parametrize
+from meshcad_vtk.core.fitting.param import distortion, parametrize
 from meshcad_vtk.errors import InputError
 
 
@@ -202,7 +202,7 @@ def test_levenberg_marquardt_lowers_the_orthogonal_error():
     ({"size": 2}, "too small"),
     ({"tolerance": -1.0}, "tolerance"),
     ({"tolerance": float("nan")}, "tolerance"),
-    ({"triangles": np.array([[0, 1, 99]])}, "out of range"),
+    ({"triangles": np.array([[0, 1, 99]])}, "index points 0..49"),
 ])
 def test_bad_options_raise_input_errors(kwargs, match):
     pts = np.random.default_rng(0).random((50, 3))
@@ -219,7 +219,7 @@ def test_bad_points_raise_input_errors():
         fit_surface(bad)
     with pytest.raises(InputError, match="coincide"):
         fit_surface(np.ones((10, 3)))
-    with pytest.raises(InputError, match="array of numbers"):
+    with pytest.raises(InputError, match="float array"):
         fit_surface("abc")
     with pytest.raises(InputError):
         fit_surface([[0, 0, 0], [1, 0], [0, 1, 0]])

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from meshcad_vtk import read_fe
-from meshcad_vtk.core.faces import faces_from_mesh
+from meshcad_vtk.core.topology.faces import faces_from_mesh
 from meshcad_vtk.errors import InputError, MeshcadWarning, MeshReadError
 
 SAMPLES = Path(__file__).resolve().parent.parent / "sample_data"

@@ -4,9 +4,9 @@ closest-point queries behind them."""
 import numpy as np
 import pytest
 
-from meshcad_vtk.core.bspline import BSplineSurface, clamped_knots
-from meshcad_vtk.core.geometry import TriangleMesh, closest_point_on_triangles
-from meshcad_vtk.core.metrics import deviation, lattice, subtriangle_rule
+from meshcad_vtk.core.spline.bspline import BSplineSurface, clamped_knots
+from meshcad_vtk.core.topology.geometry import TriangleMesh, closest_point_on_triangles
+from meshcad_vtk.core.fitting.metrics import deviation, lattice, subtriangle_rule
 
 
 def plane_patch(z=0.0, size=1.0):

@@ -12,8 +12,9 @@ Measured with this code (asserted with margin below), centroid insertion, max er
 import numpy as np
 import pytest
 
-from meshcad_vtk.core import walton as W
-from meshcad_vtk.core.normals import quadric_normals
+from meshcad_vtk.core.insertion import walton as W
+from meshcad_vtk.core.topology.normals import vertex_normals
+from meshcad_vtk.core.topology.normals import quadric_normals
 from test_walton import (border_nodes, cylinder_error, cylinder_surface, grid, icosphere,
                          radial_error, slope, sphere_surface)
 
@@ -48,7 +49,7 @@ def test_jet_normals_on_an_icosphere():
 
 def test_jet_normals_keep_orientation_and_handle_tiny_faces():
     pts, tri, _ = grid(6, 6, (0.6, 1.4, 0.0, 1.6), sphere_surface)
-    n0 = W.vertex_normals(pts, tri)
+    n0 = vertex_normals(pts, tri)
     nq = quadric_normals(pts, tri)
     assert np.all(np.einsum("ij,ij->i", n0, nq) > 0.9)
     np.testing.assert_allclose(np.linalg.norm(nq, axis=1), 1.0, atol=1e-12)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from meshcad_vtk import fit_surface
-from meshcad_vtk.core.param import (
+from meshcad_vtk.core.fitting.param import (
     _border_loops, _mean_value_weights, _weight_matrix, annulus_parametrization,
     distortion, parametrize)
 from meshcad_vtk.errors import ParametrizationError

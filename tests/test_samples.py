@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from meshcad_vtk.core.boundary import boundary_surface
-from meshcad_vtk.core.faces import faces_from_mesh
+from meshcad_vtk.core.topology.boundary import boundary_surface
+from meshcad_vtk.core.topology.faces import faces_from_mesh
 from meshcad_vtk.errors import MeshcadWarning
 from meshcad_vtk.io import read_fe
 

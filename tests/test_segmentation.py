@@ -13,11 +13,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from meshcad_vtk.core.boundary import boundary_surface
-from meshcad_vtk.core.curvature import jet_curvatures, split_by_label, triangle_curvatures
-from meshcad_vtk.core.faces import faces_from_mesh, partition
-from meshcad_vtk.core.mesh import FEMesh
-from meshcad_vtk.core.segment import curvature_split
+from meshcad_vtk.core.topology.boundary import boundary_surface
+from meshcad_vtk.core.topology.curvature import jet_curvatures, split_by_label, triangle_curvatures
+from meshcad_vtk.core.topology.faces import faces_from_mesh, partition
+from meshcad_vtk.core.topology.mesh import FEMesh
+from meshcad_vtk.core.topology.segment import curvature_split
 from meshcad_vtk.errors import InputError
 from meshcad_vtk.io import read_fe
 

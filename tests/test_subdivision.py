@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from meshcad_vtk.core.subdivision import loop_matrix, loop_subdivide
+from meshcad_vtk.core.insertion.subdivision import loop_matrix, loop_subdivide
 from meshcad_vtk.errors import InputError
 
 

@@ -23,8 +23,9 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from meshcad_vtk.core import walton as W
-from meshcad_vtk.core.subdivision import loop_matrix
+from meshcad_vtk.core.insertion import walton as W
+from meshcad_vtk.core.topology.normals import vertex_normals
+from meshcad_vtk.core.insertion.subdivision import loop_matrix
 from meshcad_vtk.errors import InputError
 
 
@@ -161,7 +162,7 @@ def test_vertex_normals_angle_weighted_on_a_cube_corner():
     # angles pi/4 + pi/4 per square: equal weights, normal (1, 1, 1)/sqrt(3).
     pts = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 1, 1], [0, 0, 1], [1, 0, 1]], float)
     tri = np.array([[0, 2, 1], [0, 3, 2], [0, 4, 3], [0, 5, 4], [0, 1, 6], [0, 6, 5]])
-    n = W.vertex_normals(pts, tri)
+    n = vertex_normals(pts, tri)
     np.testing.assert_allclose(np.linalg.norm(n, axis=1), 1.0, atol=1e-15)
     np.testing.assert_allclose(n[0], -np.ones(3) / 3**0.5, atol=1e-15)  # outward is -(1,1,1)
 
@@ -171,7 +172,7 @@ def test_vertex_normals_exact_on_a_regular_sphere_node():
     ring = sph(np.full(6, 0.3), np.arange(6) * np.pi / 3)
     pts = np.vstack([[0, 0, 1.0], ring])
     tri = np.array([[0, 1 + i, 1 + (i + 1) % 6] for i in range(6)])
-    n = W.vertex_normals(pts, tri)
+    n = vertex_normals(pts, tri)
     np.testing.assert_allclose(n[0], [0, 0, 1], atol=1e-15)
 
 

@@ -47,7 +47,7 @@ def available():
 
 def boundary_triangles(path):
     """The deformed boundary of an FE result: ((n, 3) points, (m, 3) triangles)."""
-    from meshcad_vtk.core.boundary import boundary_surface
+    from meshcad_vtk.core.topology.boundary import boundary_surface
     from meshcad_vtk.io import read_fe
 
     b = boundary_surface(read_fe(path))

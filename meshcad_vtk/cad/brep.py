@@ -252,7 +252,7 @@ def _signed_area(q):
 
 def _orientation_in_uv(face, uv, periodic):
     """+1 if the face's triangles keep their orientation in (u, v), else -1."""
-    from ..core.geometry import unwrap_periodic
+    from ..core.topology.geometry import unwrap_periodic
 
     tuv = unwrap_periodic(uv[face.triangles], periodic)
     e1 = tuv[:, 1] - tuv[:, 0]
@@ -304,7 +304,7 @@ def _make_face(b, face, surface, uv, floops):
     from OCP.TopLoc import TopLoc_Location
     from OCP.TopoDS import TopoDS
 
-    from ..core.geometry import unwrap_periodic
+    from ..core.topology.geometry import unwrap_periodic
 
     if not floops.loops:
         raise KernelError("the face has no border (a closed surface such as a sphere); "

@@ -65,7 +65,7 @@ def _array1(values, cls):
 
 
 def to_occ_surface(surface):
-    """A ``Geom_BSplineSurface`` equal to a :class:`~meshcad_vtk.core.bspline.BSplineSurface`.
+    """A ``Geom_BSplineSurface`` equal to a :class:`~meshcad_vtk.core.spline.bspline.BSplineSurface`.
 
     Raises
     ------
@@ -100,7 +100,7 @@ def to_occ_surface(surface):
 
 
 def to_occ_curve(curve):
-    """A ``Geom_BSplineCurve`` equal to a :class:`~meshcad_vtk.core.curves.BSplineCurve`."""
+    """A ``Geom_BSplineCurve`` equal to a :class:`~meshcad_vtk.core.spline.curves.BSplineCurve`."""
     o = _ocp()
     t, k = np.asarray(curve.knots, dtype=float), int(curve.degree)
     c = np.asarray(curve.control_points, dtype=float)

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .curves import chord_parameters, fit_edge_curve
+from .spline.curves import chord_parameters, fit_edge_curve
 
 __all__ = ["Chain", "Piece", "FaceLoops", "EdgePlan", "edge_chains", "curve_samples",
            "plan_edges"]
@@ -186,7 +186,7 @@ def edge_chains(faces, *, degree=3, tolerance=None):
     degree : int
     tolerance : float, optional
         The faces' absolute fit tolerance; default 1e-4 of each face's bounding-box
-        diagonal (as :func:`~meshcad_vtk.core.fit.fit_surface`). Dense chains are
+        diagonal (as :func:`~meshcad_vtk.core.fitting.fit.fit_surface`). Dense chains are
         approximated to :data:`CURVE_SHARE` of the smallest tolerance of their faces.
 
     Returns
@@ -194,7 +194,7 @@ def edge_chains(faces, *, degree=3, tolerance=None):
     dict[tuple, Chain]
         Keyed by the chain's boundary point indices, as both faces hold them.
     """
-    from .fit import DEFAULT_RELATIVE_TOLERANCE
+    from .fitting.fit import DEFAULT_RELATIVE_TOLERANCE
 
     # Boundary points by their Boundary index (faces share their border nodes).
     n = 1 + max((int(f.vertex_index.max()) for f in faces if len(f.vertex_index)), default=-1)
@@ -271,7 +271,7 @@ def plan_edges(faces, uv, periodic, *, degree=3, tolerance=None, chains=None, su
     Parameters
     ----------
     faces : sequence of Face
-        From :func:`~meshcad_vtk.core.faces.build_faces`; only the faces to build (a
+        From :func:`~meshcad_vtk.core.topology.faces.build_faces`; only the faces to build (a
         failed face's neighbours then end on free edges).
     uv : dict[int, (n, 2) float]
         Per face id, the fitted surface parameters of the face's points.

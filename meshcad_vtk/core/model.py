@@ -14,11 +14,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError, MeshcadError
-from .fit import fit_surface
-from .geometry import unwrap_periodic
-from .metrics import deviation, lattice
-from .normals import quadric_normals
-from .walton import INSERT_METHODS, insert_points
+from .fitting.fit import fit_surface
+from .topology.geometry import unwrap_periodic
+from .fitting.metrics import deviation, lattice
+from .topology.normals import quadric_normals
+from .insertion.walton import INSERT_METHODS, insert_points
 
 #: Normal estimates for Walton insertion.
 NORMALS = ("jet", "angle")
@@ -149,7 +149,7 @@ class Model:
         triangles : (t, 3) int
         point_data : dict with "deviation" (distance to the face's mesh) and "face_id"
         """
-        from .geometry import TriangleMesh
+        from .topology.geometry import TriangleMesh
 
         if samples is not None and (not isinstance(samples, (int, np.integer)) or samples < 1):
             raise InputError(f"samples must be a positive integer, got {samples!r}.")
@@ -362,7 +362,7 @@ def fit_faces(faces, mesh, *, insertion="walton", level="centroid", normals="jet
     Parameters
     ----------
     faces : list of Face
-        From :func:`~meshcad_vtk.core.faces.build_faces`, all faces of the model (edge
+        From :func:`~meshcad_vtk.core.topology.faces.build_faces`, all faces of the model (edge
         curves are shared between neighbours).
     mesh : FEMesh
         The model the faces come from: its ``diagonal`` sets the B-rep precision, its

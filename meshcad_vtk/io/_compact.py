@@ -11,7 +11,7 @@ import warnings
 
 import numpy as np
 
-from ..core.mesh import SURFACE_CELLS, VOLUME_CELLS
+from ..core.topology.mesh import SURFACE_CELLS, VOLUME_CELLS
 from ..errors import MeshcadWarning, MeshReadError, MeshTopologyError
 
 KEPT_TYPES = VOLUME_CELLS + SURFACE_CELLS

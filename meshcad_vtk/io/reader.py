@@ -1,4 +1,4 @@
-"""``read_fe``: one FE result file -> :class:`~meshcad_vtk.core.mesh.FEMesh`."""
+"""``read_fe``: one FE result file -> :class:`~meshcad_vtk.core.topology.mesh.FEMesh`."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.mesh import FEMesh
+from ..core.topology.mesh import FEMesh
 from ..errors import InputError, MeshReadError
 from . import _compact
 from ._fields import apply_displacement, check_scale, pick_displacement

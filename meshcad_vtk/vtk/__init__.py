@@ -40,8 +40,8 @@ def reconstruct(mesh, *, displacement=None, scale=1.0, step=None, face_array=Non
 
     import pyvista
 
-    from ..core.faces import faces_from_mesh
-    from ..core.mesh import FEMesh
+    from ..core.topology.faces import faces_from_mesh
+    from ..core.topology.mesh import FEMesh
     from ..core.model import check_jobs, check_options, fit_faces
     from ..errors import InputError
     from ..io import read_fe

@@ -8,7 +8,7 @@
   ``vtkDataSet``.
 - :func:`boundary_polydata` / :func:`faces_from_polydata`: the boundary with its face ids
   (``face_id`` cells, ``boundary_index`` points, face names in field data) and back to the
-  core :class:`~meshcad_vtk.core.faces.Face` objects.
+  core :class:`~meshcad_vtk.core.topology.faces.Face` objects.
 - :func:`fit_blocks` / :func:`reconstruction_from_blocks`: the fitted faces, one block per
   face with its B-spline and its mesh in field data, and back to a
   :class:`~meshcad_vtk.core.model.Model` that builds the same B-rep without
@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.mesh import SURFACE_CELLS, VOLUME_CELLS, FEMesh
+from ..core.topology.mesh import SURFACE_CELLS, VOLUME_CELLS, FEMesh
 from ..errors import InputError
 
 #: meshio cell type -> VTK cell type id (node order is the same: meshio uses VTK's).
@@ -531,7 +531,7 @@ def boundary_polydata(mesh, boundary, labels, names):
     """The boundary triangles of a mesh with their face ids, as ``vtkPolyData``.
 
     Points are ``boundary.points`` (point array ``boundary_index``: 0..n-1, the index in
-    the core :class:`~meshcad_vtk.core.boundary.Boundary`, and the mesh's point arrays
+    the core :class:`~meshcad_vtk.core.topology.boundary.Boundary`, and the mesh's point arrays
     at those nodes), triangles ``boundary.triangles`` (cell array ``face_id``); field
     data ``face_ids`` (int64) and ``face_names`` (str, "" for none) side by side, and
     ``source``, ``displacement``, ``scale``, ``diagonal`` of the model.
@@ -561,12 +561,12 @@ def faces_from_polydata(pd, *, face_array="face_id"):
     The polydata is :func:`boundary_polydata`'s (or any triangulated, consistently
     oriented surface with integer face ids >= 0); points are put back in
     ``boundary_index`` order when that array is a permutation, so the faces and their
-    chains are the ones :func:`~meshcad_vtk.core.faces.faces_from_mesh` gave.
+    chains are the ones :func:`~meshcad_vtk.core.topology.faces.faces_from_mesh` gave.
 
     Returns
     -------
     faces : list of Face
-        :func:`~meshcad_vtk.core.faces.build_faces` of the surface.
+        :func:`~meshcad_vtk.core.topology.faces.build_faces` of the surface.
     mesh : SurfaceMesh
         The surface as a triangle mesh with the model's source, displacement, scale and
         diagonal (from the field data when present), for the Model.
@@ -574,8 +574,8 @@ def faces_from_polydata(pd, *, face_array="face_id"):
     from vtkmodules.util.numpy_support import vtk_to_numpy
     from vtkmodules.vtkCommonDataModel import vtkPolyData
 
-    from ..core.boundary import Boundary
-    from ..core.faces import build_faces
+    from ..core.topology.boundary import Boundary
+    from ..core.topology.faces import build_faces
 
     if not isinstance(pd, vtkPolyData):
         raise InputError(f"faces_from_polydata needs a vtkPolyData, got {type(pd).__name__}.")
@@ -771,11 +771,11 @@ def reconstruction_from_blocks(mb):
     """
     from vtkmodules.vtkCommonDataModel import vtkMultiBlockDataSet
 
-    from ..core.bspline import BSplineSurface
+    from ..core.spline.bspline import BSplineSurface
     from ..core.edges import edge_chains
-    from ..core.faces import Face
-    from ..core.fit import FitReport
-    from ..core.metrics import Deviation
+    from ..core.topology.faces import Face
+    from ..core.fitting.fit import FitReport
+    from ..core.fitting.metrics import Deviation
     from ..core.model import FaceResult, Model
 
     if not isinstance(mb, vtkMultiBlockDataSet):

@@ -27,8 +27,8 @@ from vtkmodules.vtkCommonDataModel import (vtkDataObject, vtkDataSet, vtkMultiBl
                                            vtkPolyData, vtkUnstructuredGrid)
 from vtkmodules.vtkCommonExecutionModel import vtkAlgorithm, vtkStreamingDemandDrivenPipeline
 
-from ..core.faces import DEFAULT_FEATURE_ANGLE
-from ..core.walton import INSERT_METHODS
+from ..core.topology.faces import DEFAULT_FEATURE_ANGLE
+from ..core.insertion.walton import INSERT_METHODS
 from ..errors import InputError, MeshcadError
 from . import convert
 
@@ -298,7 +298,7 @@ def _quiet_read(read_fe, path):
 # --------------------------------------------------------------------------------------
 class BoundaryFaces(_Displacement, _Algorithm):
     """Volume or shell mesh (any ``vtkDataSet``) -> its boundary triangles with CAD face
-    ids (``vtkPolyData``), through :mod:`meshcad_vtk.core.faces`.
+    ids (``vtkPolyData``), through :mod:`meshcad_vtk.core.topology.faces`.
 
     Faces from the mesh's tags (the cell array FaceArray, else gmsh:geometrical /
     gmsh:physical / cell sets on the surface cells), else region growing with the
@@ -355,8 +355,8 @@ class BoundaryFaces(_Displacement, _Algorithm):
         return 1
 
     def _faces(self, inp):
-        from ..core.boundary import boundary_surface
-        from ..core.faces import partition
+        from ..core.topology.boundary import boundary_surface
+        from ..core.topology.faces import partition
 
         mesh = convert.fe_mesh(inp, displacement=self._displacement or None, scale=self._scale)
         boundary = boundary_surface(mesh)

@@ -6,7 +6,7 @@ growing over the feature angle merges them. Their principal curvatures jump inst
 curvature-based region growing of CAD mesh segmentation (Lavoue, Dupont & Baskurt 2005,
 "A new CAD mesh segmentation method, based on curvature tensor analysis"), with the
 curvature of each triangle from the change of the node normals across it (see
-:mod:`meshcad_vtk.core.curvature`), which keeps a tangent junction's jump within about one
+:mod:`meshcad_vtk.core.topology.curvature`), which keeps a tangent junction's jump within about one
 row of triangles.
 
 Steps, all on arrays (Python loops only over sweeps, passes and pairs of regions):
@@ -52,8 +52,9 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
-from scipy.sparse.csgraph import breadth_first_order, connected_components, maximum_flow
+from scipy.sparse.csgraph import breadth_first_order, maximum_flow
 
+from .boundary import MeshEdges, components
 from .curvature import jet_curvatures, split_by_label, triangle_curvatures
 
 __all__ = ["CURVATURE_JUMP", "CURVATURE_KNEE", "MIN_FACE_TRIANGLES", "curvature_features",
@@ -76,23 +77,9 @@ _DATA_WEIGHT = 0.5
 
 def _pairs(triangles: np.ndarray, n_points: int):
     """Triangles across every edge used by exactly two triangles: (e,) t1, t2, a, b."""
-    m = len(triangles)
-    a = triangles.ravel()
-    b = triangles[:, [1, 2, 0]].ravel()
-    tri = np.repeat(np.arange(m, dtype=np.int64), 3)
-    key = np.minimum(a, b) * np.int64(n_points) + np.maximum(a, b)
-    order = np.argsort(key, kind="stable")
-    sk = key[order]
-    start = np.flatnonzero(np.r_[True, sk[1:] != sk[:-1]])
-    count = np.diff(np.r_[start, len(sk)])
-    s = start[count == 2]
-    h1, h2 = order[s], order[s + 1]
-    return tri[h1], tri[h2], a[h1], b[h1]
-
-
-def _components(n: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:
-    graph = coo_matrix((np.ones(len(i), dtype=np.int8), (i, j)), shape=(n, n))
-    return connected_components(graph, directed=False)[1].astype(np.int64)
+    edges = MeshEdges(triangles, n_points)
+    h1, h2 = edges.manifold_pairs()
+    return edges.tri[h1], edges.tri[h2], edges.a[h1], edges.b[h1]
 
 
 def curvature_features(points, triangles, regions, *, rings: int = 1) -> np.ndarray:
@@ -214,7 +201,7 @@ def _merge_similar(label, t1, t2, feat, jump):
     a, b = a[cross], b[cross]
     close = np.abs(med[a] - med[b]).max(axis=1) <= jump
     k = int(label.max()) + 1
-    return _components(k, a[close], b[close])[label]
+    return components(k, a[close], b[close])[label]
 
 
 def _cut_two(n, i, j, cap, src, snk):
@@ -295,7 +282,7 @@ def _merge_small(label, t1, t2, length, min_triangles):
     m = len(label)
     for _ in range(m):  # merge passes; each removes at least one piece
         same = label[t1] == label[t2]
-        comp = _components(m, t1[same], t2[same])
+        comp = components(m, t1[same], t2[same])
         n_comp = int(comp.max()) + 1
         size = np.bincount(comp, minlength=n_comp)
         diff = comp[t1] != comp[t2]
@@ -379,7 +366,7 @@ def curvature_split(points, triangles, regions, *, active=None, jump: float = CU
     next_id = 0
     for unstable in (edge_unstable | _rough_fans(triangles, regions, feat, jump), edge_unstable):
         link = ~rough & ~unstable[t1] & ~unstable[t2]
-        core = _components(m, t1[link], t2[link])
+        core = components(m, t1[link], t2[link])
         n_core = int(core.max()) + 1
         ok = (np.bincount(core[~unstable & active], minlength=n_core) >= min_triangles)
         taken = np.zeros(n_core, dtype=bool)

@@ -15,9 +15,9 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.spatial import Delaunay
 
-from ..errors import InputError, MeshTopologyError, ParametrizationError
-from .faces import _border_cycles as border_cycles
-from .walton import vertex_normals
+from ...errors import InputError, MeshTopologyError, ParametrizationError
+from ..topology.boundary import MeshEdges, border_cycles
+from ..topology.normals import vertex_normals
 
 #: Scattered point sets above this size choose their base on a subsample of it.
 JUDGE_SAMPLE = 3000
@@ -437,22 +437,19 @@ def _weight_matrix(triangles, w, n):
     return sp.csr_matrix((w[:, a, b].ravel(), (rows, cols)), shape=(n, n))
 
 
-def _edge_counts(triangles, n):
-    """Directed edges (3m, 2) of the triangles and how many triangles share each one."""
-    e = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
-    key = np.sort(e, 1)
-    _, inv, cnt = np.unique(key[:, 0] * n + key[:, 1], return_inverse=True, return_counts=True)
-    return e, cnt[inv.ravel()], len(cnt)
-
-
 def _border_loops(triangles, n):
     """All border loops of a manifold triangulation, each an ordered vertex array.
 
     A loop follows the triangles' orientation. Empty list for a closed surface; raises
     ParametrizationError for a pinched border (a vertex on two border edges out).
     """
-    e, cnt, _ = _edge_counts(triangles, n)
-    border = e[cnt == 1]
+    edges = MeshEdges(triangles, n)
+    h = edges.border_half_edges()
+    # Side-major order (all first sides, then second, third), as the loops were found
+    # before: the order decides where each loop starts.
+    m = len(triangles)
+    h = h[np.argsort((h % 3) * m + h // 3, kind="stable")]
+    border = np.column_stack([edges.a[h], edges.b[h]])
     if len(border) == 0:
         return []
     if np.bincount(border[:, 0], minlength=n).max() > 1:
@@ -609,8 +606,9 @@ def annulus_parametrization(points, triangles):
     used[triangles.ravel()] = True
     if not used.all():
         raise ParametrizationError("points outside the triangulation")
-    _, cnt, n_edges = _edge_counts(triangles, n)
-    if cnt.max() > 2:
+    edges = MeshEdges(triangles, n)
+    n_edges = len(edges.count)
+    if edges.count.max() > 2:
         raise ParametrizationError("triangulation is not manifold (an edge on three triangles)")
     loops = _border_loops(triangles, n)
     if len(loops) != 2:

@@ -12,8 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
-from .geometry import TriangleMesh, unwrap_periodic
+from ...errors import InputError
+from .. import _checks
+from ..topology.geometry import TriangleMesh, unwrap_periodic
 
 
 @dataclass
@@ -135,12 +136,10 @@ def deviation(surface, points, triangles, *, uv=None, samples=3, diagonal=None):
     -------
     Deviation
     """
-    points = np.asarray(points, dtype=float)
-    triangles = np.asarray(triangles, dtype=np.int64)
-    if points.ndim != 2 or points.shape[1] != 3:
-        raise InputError(f"points must have shape (n, 3), got {points.shape}.")
-    if triangles.ndim != 2 or triangles.shape[1] != 3 or len(triangles) == 0:
-        raise InputError(f"triangles must be a non-empty (m, 3) array, got {triangles.shape}.")
+    points = _checks.points(points)
+    triangles = _checks.triangles(triangles, len(points))
+    if len(triangles) == 0:
+        raise InputError("triangles must not be empty: a deviation needs the face's mesh.")
     if samples < 1:
         raise InputError(f"samples must be >= 1, got {samples}.")
     if diagonal is None:

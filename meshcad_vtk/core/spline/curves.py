@@ -23,7 +23,8 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.interpolate import BSpline
 
-from ..errors import FitError, InputError, MeshcadWarning
+from ...errors import FitError, InputError, MeshcadWarning
+from .. import _checks
 
 __all__ = [
     "BSplineCurve",
@@ -111,20 +112,6 @@ class BSplineCurve:
 # ---------------------------------------------------------------------------------------
 
 
-def _check_chain(points, name="points") -> np.ndarray:
-    try:
-        pts = np.asarray(points, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{name} must be an (n, 3) float array: {exc}") from None
-    if pts.ndim != 2 or pts.shape[1] != 3:
-        raise InputError(f"{name} must have shape (n, 3), got {pts.shape}")
-    if not np.all(np.isfinite(pts)):
-        raise InputError(f"{name} contain NaN or inf")
-    if len(pts) < 2:
-        raise InputError(f"{name} must hold at least 2 points, got {len(pts)}")
-    return pts
-
-
 def _check_degree(degree) -> int:
     if isinstance(degree, (bool, np.bool_)) or not isinstance(degree, (int, np.integer)) or degree < 1:
         raise InputError(f"degree={degree!r}: give an integer >= 1")
@@ -169,7 +156,7 @@ def chord_parameters(points, *, alpha=0.5) -> np.ndarray:
     (n,) float64
         Non-decreasing parameters from 0 to 1.
     """
-    pts = _check_chain(points)
+    pts = _checks.points(points, min_count=2)
     if not 0.0 <= float(alpha) <= 1.0:
         raise InputError(f"alpha={alpha}: use a value in [0, 1] (0.5 = centripetal)")
     steps = np.linalg.norm(np.diff(pts, axis=0), axis=1) ** float(alpha)
@@ -245,7 +232,7 @@ def interpolate_curve(points, *, degree=3, closed=None) -> BSplineCurve:
         passes through every point at its parameter. Closed: periodic (module notes),
         breakpoints at the parameters (odd degree) or midway between them (even degree).
     """
-    pts = _dedupe(_check_chain(points))
+    pts = _dedupe(_checks.points(points, min_count=2))
     k = _check_degree(degree)
     is_closed = _is_closed_raw(pts) if closed is None else bool(closed)
     if is_closed:
@@ -363,7 +350,7 @@ def approximate_curve(points, *, degree=3, tolerance, max_ctrl=None, closed=None
         The smallest curve found that meets ``tolerance``; if none up to ``max_ctrl``
         does, the one with ``max_ctrl`` poles, with a :class:`MeshcadWarning`.
     """
-    pts = _dedupe(_check_chain(points))
+    pts = _dedupe(_checks.points(points, min_count=2))
     k = _check_degree(degree)
     try:
         tol = float(tolerance)
@@ -448,7 +435,7 @@ def fit_edge_curve(points, *, degree=3, tolerance=None) -> BSplineCurve:
     -------
     BSplineCurve
     """
-    pts = _check_chain(points)
+    pts = _checks.points(points, min_count=2)
     if len(pts) <= DENSE_CHAIN:
         return interpolate_curve(pts, degree=degree)
     if tolerance is None:

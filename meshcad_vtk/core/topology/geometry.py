@@ -137,3 +137,10 @@ def unwrap_periodic(tri_uv, periodic_u):
     ref = tri_uv[:, :1, 0]
     tri_uv[:, :, 0] = ref + (np.mod(tri_uv[:, :, 0] - ref + 0.5, 1.0) - 0.5)
     return tri_uv
+
+
+def unit_rows(v):
+    """Rows scaled to unit length; zero rows stay zero (no warning, no NaN)."""
+    v = np.asarray(v, dtype=np.float64)
+    length = np.linalg.norm(v, axis=-1, keepdims=True)
+    return np.divide(v, length, out=np.zeros_like(v), where=length > 0)

@@ -15,13 +15,17 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
-from meshcad_vtk.core.mesh import SURFACE_CELLS, VOLUME_CELLS, FEMesh
-from meshcad_vtk.errors import MeshcadWarning, MeshTopologyError
+from .mesh import SURFACE_CELLS, VOLUME_CELLS, FEMesh
+from ...errors import MeshcadWarning, MeshTopologyError
 
-__all__ = ["Boundary", "boundary_surface", "unique_rows"]
+__all__ = ["Boundary", "boundary_surface", "unique_rows", "MeshEdges", "border_cycles",
+           "components"]
 
 
 # --------------------------------------------------------------------------------------
@@ -206,6 +210,141 @@ def unique_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return inverse, counts, first
 
 
+class MeshEdges:
+    """The edge table of a triangle set: its half-edges grouped into undirected edges.
+
+    Half-edge ``h = 3 t + k`` runs ``a[h] -> b[h]``, from corner k of triangle t to
+    corner k + 1. Edges are numbered in sorted (lo, hi) order.
+
+    Attributes
+    ----------
+    a, b, tri : (3m,) int64
+        Half-edge ends and triangle.
+    edge : (3m,) int64
+        The undirected edge of each half-edge.
+    lo, hi : (E,) int64
+        Edge ends, lo < hi.
+    count : (E,) int64
+        Half-edges (triangles) on each edge: 1 on a border, 2 inside a manifold.
+    order, start : (3m,), (E,) int64
+        Half-edges sorted by edge (stable), and where each edge's group starts.
+    """
+
+    def __init__(self, triangles, n_points):
+        triangles = np.asarray(triangles, dtype=np.int64)
+        m = len(triangles)
+        self.a = triangles.ravel()
+        self.b = triangles[:, [1, 2, 0]].ravel()
+        self.tri = np.repeat(np.arange(m, dtype=np.int64), 3)
+        lo = np.minimum(self.a, self.b)
+        hi = np.maximum(self.a, self.b)
+        key = lo * np.int64(max(int(n_points), 1)) + hi
+        self.order = np.argsort(key, kind="stable")
+        sk = key[self.order]
+        new = np.ones(len(sk), dtype=bool)
+        new[1:] = sk[1:] != sk[:-1]
+        self.start = np.flatnonzero(new)
+        self.edge = np.empty(len(sk), dtype=np.int64)
+        self.edge[self.order] = np.cumsum(new) - 1
+        self.count = np.diff(np.append(self.start, len(sk)))
+        self.lo = lo[self.order[self.start]]
+        self.hi = hi[self.order[self.start]]
+
+    @cached_property
+    def edges(self):
+        """(E, 2) int64: lo, hi per edge."""
+        return np.column_stack([self.lo, self.hi])
+
+    @property
+    def tri_edge(self):
+        """(m, 3) int64: the edge of each triangle side (corner k to k + 1)."""
+        return self.edge.reshape(-1, 3)
+
+    @property
+    def tri_flip(self):
+        """(m, 3) bool: the triangle side runs hi -> lo."""
+        return (self.a > self.b).reshape(-1, 3)
+
+    def manifold_pairs(self):
+        """The two half-edges of every edge used by exactly two triangles."""
+        s = self.start[self.count == 2]
+        return self.order[s], self.order[s + 1]
+
+    def label_range(self, labels):
+        """Smallest and largest triangle label around each edge."""
+        lab = labels[self.tri][self.order]
+        return np.minimum.reduceat(lab, self.start), np.maximum.reduceat(lab, self.start)
+
+    def border_half_edges(self):
+        """Half-edges on an edge of one triangle only, in half-edge order."""
+        return np.flatnonzero(self.count[self.edge] == 1)
+
+    def border_nodes(self, n):
+        """(n,) bool: nodes on a border edge."""
+        out = np.zeros(n, dtype=bool)
+        h = self.border_half_edges()
+        out[self.a[h]] = True
+        out[self.b[h]] = True
+        return out
+
+
+def components(n, i, j):
+    """Connected component (n,) int64 of n nodes joined by the pairs (i, j)."""
+    graph = coo_matrix((np.ones(len(i), dtype=np.int8), (i, j)), shape=(n, n))
+    return connected_components(graph, directed=False)[1].astype(np.int64)
+
+
+def _cycles(succ: np.ndarray) -> list[np.ndarray]:
+    """Cycles of a permutation, each in successor order starting at its smallest element.
+
+    Pointer jumping (log2 of the length rounds of array ops): first the smallest index of
+    each cycle, then, with each cycle cut before it, the distance to the cut.
+    """
+    n = len(succ)
+    rep = np.arange(n)
+    p = succ.copy()
+    span = 1
+    while span < n:
+        rep = np.minimum(rep, rep[p])
+        p = p[p]
+        span *= 2
+    nxt = succ.copy()
+    last = succ == rep  # the element before the cycle's start
+    nxt[last] = np.flatnonzero(last)
+    dist = (~last).astype(np.int64)
+    span = 1
+    while span < n:
+        dist = dist + dist[nxt]
+        nxt = nxt[nxt]
+        span *= 2
+    order = np.lexsort((-dist, rep))
+    cut = np.flatnonzero(np.diff(rep[order])) + 1
+    return np.split(order, cut)
+
+
+def border_cycles(a: np.ndarray, b: np.ndarray, face_id: int) -> list[np.ndarray]:
+    """Directed border edges a -> b -> closed cycles (edge positions in walking order).
+
+    Raises
+    ------
+    MeshTopologyError
+        The edges do not close into loops (inconsistent orientation, a non-manifold
+        border).
+    """
+    out_order = np.argsort(a, kind="stable")
+    in_order = np.argsort(b, kind="stable")
+    if not np.array_equal(a[out_order], b[in_order]):
+        raise MeshTopologyError(
+            f"face {face_id}: its border does not close into loops (triangles not "
+            "consistently oriented, or a non-manifold border). Fix the orientation of the "
+            "shell's cells.")
+    succ = np.empty(len(a), dtype=np.int64)
+    # At a vertex with several in- and out-edges (two loops touching) the pairing is by
+    # edge order, which may join the loops into one.
+    succ[in_order] = out_order
+    return _cycles(succ)
+
+
 def _corner_key(corners: np.ndarray) -> np.ndarray:
     """(k, 3 or 4) corner ids -> (k, 4) sorted ids padded with -1 at the end."""
     key = np.full((len(corners), 4), -1, dtype=np.int64)
@@ -275,7 +414,7 @@ def boundary_surface(mesh: FEMesh) -> Boundary:
         The mesh. If it has volume cells (tetra, tetra10, hexahedron, hexahedron20,
         hexahedron27, wedge, wedge15, pyramid, pyramid13; wedge18 and pyramid14 by their
         corners), the boundary is made of their facets that belong to exactly one cell;
-        surface cells then only carry tags (see :func:`meshcad_vtk.core.faces.partition`).
+        surface cells then only carry tags (see :func:`meshcad_vtk.core.topology.faces.partition`).
         Without volume cells the surface cells themselves are the boundary (a shell),
         with their orientation as given.
 

@@ -1,6 +1,6 @@
 """Node normals of a triangulated face, second-order accurate.
 
-The paper's angle-weighted normals (eq. 5-6, :func:`walton.vertex_normals`) are only
+The paper's angle-weighted normals (eq. 5-6, :func:`vertex_normals`) are only
 first-order accurate on irregular meshes, and Walton's patches inherit that error: with
 them the inserted points are barely better than a spline through the nodes. A local
 quadric fit over each node's two-ring (the osculating-jet idea of Cazals & Pouget 2005)
@@ -13,32 +13,25 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .walton import vertex_normals
+from .. import _checks
+from .boundary import MeshEdges
+from .geometry import unit_rows
 
 #: Fewest neighbours a node needs for its quadric (5 unknowns); a cubic jet needs 12.
 MIN_NEIGHBOURS = 6
 
 
-def _QUADRIC(x, y):
+def quadric_terms(x, y):
+    """Monomials x, y, x^2, xy, y^2 of a quadric height function: (..., 5)."""
     return np.stack([x, y, x * x, x * y, y * y], axis=2)
 
 
-def _CUBIC(x, y):
+def cubic_terms(x, y):
+    """The quadric's monomials and the cubic ones: (..., 9)."""
     return np.stack([x, y, x * x, x * y, y * y, x ** 3, x * x * y, x * y * y, y ** 3], axis=2)
 
 
-def _border_nodes(triangles, n):
-    """Nodes on an edge used by one triangle only: (n,) bool."""
-    e = np.sort(np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]]), 1)
-    key = e[:, 0] * n + e[:, 1]
-    _, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
-    once = e[cnt[inv.ravel()] == 1]
-    out = np.zeros(n, dtype=bool)
-    out[once.ravel()] = True
-    return out
-
-
-def _pad(idx, mask, c):
+def pad_columns(idx, mask, c):
     """Pad padded neighbour arrays to ``c`` columns."""
     extra = c - idx.shape[1]
     if extra <= 0:
@@ -46,7 +39,7 @@ def _pad(idx, mask, c):
     return (np.pad(idx, ((0, 0), (0, extra))), np.pad(mask, ((0, 0), (0, extra))))
 
 
-def _rings(triangles, n, rings):
+def ring_neighbours(triangles, n, rings):
     """Neighbours within ``rings`` edges of each node, padded: (n, c) int and (n, c) mask."""
     e = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
     adj = sp.csr_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
@@ -64,6 +57,40 @@ def _rings(triangles, n, rings):
     mask = np.arange(c) < counts[:, None]
     idx = np.where(mask, reach.indices[np.minimum(pos, max(len(reach.indices) - 1, 0))], 0)
     return idx, mask
+
+
+def vertex_normals(points, triangles) -> np.ndarray:
+    """Angle-weighted unit normals at the nodes (paper eq. 5-6).
+
+    Each triangle's unit normal is weighted by the triangle's corner angle at the node
+    (eq. 6 normalises the weights; renormalising the sum to unit length does the same).
+
+    Parameters
+    ----------
+    points : (n, 3) float
+        Node coordinates.
+    triangles : (m, 3) int
+        Consistently oriented triangles, indices into ``points``.
+
+    Returns
+    -------
+    (n, 3) float64
+        Unit normals. Rows of nodes used by no (non-degenerate) triangle are zero.
+    """
+    pts = _checks.points(points)
+    tri = _checks.triangles(triangles, len(pts))
+    out = np.zeros_like(pts)
+    if len(tri) == 0:
+        return out
+    p = pts[tri]  # (m, 3, 3)
+    face_n = unit_rows(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]))
+    for c in range(3):
+        a = p[:, (c + 1) % 3] - p[:, c]
+        b = p[:, (c + 2) % 3] - p[:, c]
+        # atan2 of |a x b| and a.b is accurate for small and near-straight angles.
+        angle = np.arctan2(np.linalg.norm(np.cross(a, b), axis=1), np.einsum("ij,ij->i", a, b))
+        np.add.at(out, tri[:, c], face_n * angle[:, None])
+    return unit_rows(out)
 
 
 def quadric_normals(points, triangles, *, rings=2):
@@ -90,15 +117,15 @@ def quadric_normals(points, triangles, *, rings=2):
     n0 = vertex_normals(points, triangles)
     if len(triangles) == 0:
         return n0
-    idx, mask = _rings(triangles, len(points), rings)
+    idx, mask = ring_neighbours(triangles, len(points), rings)
     # Border nodes see only one side: widen their neighbourhood by a ring so the jet has
     # about as much support as an interior node's.
-    border = _border_nodes(triangles, len(points))
+    border = MeshEdges(triangles, len(points)).border_nodes(len(points))
     if border.any():
-        idx_b, mask_b = _rings(triangles, len(points), rings + 1)
+        idx_b, mask_b = ring_neighbours(triangles, len(points), rings + 1)
         c = max(idx.shape[1], idx_b.shape[1])
-        idx, mask = _pad(idx, mask, c)
-        idx_b, mask_b = _pad(idx_b, mask_b, c)
+        idx, mask = pad_columns(idx, mask, c)
+        idx_b, mask_b = pad_columns(idx_b, mask_b, c)
         idx = np.where(border[:, None], idx_b, idx)
         mask = np.where(border[:, None], mask_b, mask)
     # Local frame (e1, e2, n0) at each node.
@@ -122,7 +149,7 @@ def quadric_normals(points, triangles, *, rings=2):
     coef = np.zeros((len(points), 2))
     ok = np.zeros(len(points), dtype=bool)
     # A cubic jet where the neighbourhood carries it (slope error O(h^3)), else a quadric.
-    for cols, need in ((_CUBIC, 12), (_QUADRIC, MIN_NEIGHBOURS)):
+    for cols, need in ((cubic_terms, 12), (quadric_terms, MIN_NEIGHBOURS)):
         sel = (cnt >= need) & ~ok
         if not sel.any():
             continue

@@ -3,10 +3,10 @@
 Method.md pipeline steps 3 and 4. The boundary triangles are labelled with face ids, from a
 tag carried by surface cells when the file has one, otherwise by region growing over the
 dihedral angle and then split where the curvature jumps (tangent junctions such as a fillet
-on a plane, :mod:`meshcad_vtk.core.segment`). Each face then gets its border loops (outer
+on a plane, :mod:`meshcad_vtk.core.topology.segment`). Each face then gets its border loops (outer
 first, holes after) and, per neighbouring face, the chains of mesh edges they share, split
 at corners. Both faces see a chain as the same array of
-:class:`~meshcad_vtk.core.boundary.Boundary` point indices, so the CAD edge built from it
+:class:`~meshcad_vtk.core.topology.boundary.Boundary` point indices, so the CAD edge built from it
 is shared (method.md, "a mesh edge on a face boundary is shared
 by two faces").
 
@@ -21,13 +21,12 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
-from meshcad_vtk.core import segment as _segment
-from meshcad_vtk.core.boundary import Boundary, boundary_surface, unique_rows
-from meshcad_vtk.core.mesh import SURFACE_CELLS, VOLUME_CELLS, FEMesh
-from meshcad_vtk.errors import InputError, MeshcadWarning, MeshTopologyError
+from . import segment as _segment
+from .boundary import (Boundary, MeshEdges, border_cycles, boundary_surface, components,
+                       unique_rows)
+from .mesh import SURFACE_CELLS, VOLUME_CELLS, FEMesh
+from ...errors import InputError, MeshcadWarning, MeshTopologyError
 
 __all__ = [
     "DEFAULT_FEATURE_ANGLE", "SHARP_TURN_DEG", "FREE_BORDER", "Face", "partition",
@@ -101,46 +100,8 @@ class Face:
 
 
 # --------------------------------------------------------------------------------------
-# Edge table and graph helpers
+# Geometry and option helpers
 # --------------------------------------------------------------------------------------
-class _Edges:
-    """Undirected edges of a triangle set. Half-edge h = 3 * t + k runs a[h] -> b[h]."""
-
-    def __init__(self, triangles: np.ndarray, n_points: int):
-        m = len(triangles)
-        self.a = triangles.ravel()
-        self.b = triangles[:, [1, 2, 0]].ravel()
-        self.tri = np.repeat(np.arange(m, dtype=np.int64), 3)
-        lo = np.minimum(self.a, self.b)
-        hi = np.maximum(self.a, self.b)
-        key = lo * np.int64(n_points) + hi
-        self.order = np.argsort(key, kind="stable")
-        sk = key[self.order]
-        new = np.ones(len(sk), dtype=bool)
-        new[1:] = sk[1:] != sk[:-1]
-        self.start = np.flatnonzero(new)
-        self.edge = np.empty(len(sk), dtype=np.int64)
-        self.edge[self.order] = np.cumsum(new) - 1
-        self.count = np.diff(np.append(self.start, len(sk)))
-        self.lo = lo[self.order[self.start]]
-        self.hi = hi[self.order[self.start]]
-
-    def manifold_pairs(self) -> tuple[np.ndarray, np.ndarray]:
-        """The two half-edges of every edge used by exactly two triangles."""
-        s = self.start[self.count == 2]
-        return self.order[s], self.order[s + 1]
-
-    def label_range(self, labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Smallest and largest triangle label around each edge."""
-        lab = labels[self.tri][self.order]
-        return np.minimum.reduceat(lab, self.start), np.maximum.reduceat(lab, self.start)
-
-
-def _components(n: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:
-    graph = coo_matrix((np.ones(len(i), dtype=np.int8), (i, j)), shape=(n, n))
-    return connected_components(graph, directed=False)[1].astype(np.int64)
-
-
 def _unit_normals(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     p = points[triangles]
     nrm = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
@@ -290,7 +251,7 @@ def _match_tags(facet_nodes: np.ndarray, keys: np.ndarray, values: np.ndarray) -
 # --------------------------------------------------------------------------------------
 # Partition
 # --------------------------------------------------------------------------------------
-def _grow(boundary: Boundary, edges: _Edges, mask: np.ndarray, cos_feature: float) -> np.ndarray:
+def _grow(boundary: Boundary, edges: MeshEdges, mask: np.ndarray, cos_feature: float) -> np.ndarray:
     """Region growing by dihedral angle over manifold edges, within ``mask``."""
     h1, h2 = edges.manifold_pairs()
     t1, t2 = edges.tri[h1], edges.tri[h2]
@@ -301,15 +262,15 @@ def _grow(boundary: Boundary, edges: _Edges, mask: np.ndarray, cos_feature: floa
     dot = np.where(edges.a[h1] == edges.a[h2], -dot, dot)
     link = (dot > cos_feature) | (boundary.facet[t1] == boundary.facet[t2])
     link &= mask[t1] & mask[t2]
-    return _components(len(boundary.triangles), t1[link], t2[link])
+    return components(len(boundary.triangles), t1[link], t2[link])
 
 
-def _split_disconnected(labels: np.ndarray, edges: _Edges, names: dict) -> np.ndarray:
+def _split_disconnected(labels: np.ndarray, edges: MeshEdges, names: dict) -> np.ndarray:
     """Give every edge-connected piece of a label its own id (largest piece keeps it)."""
     h1, h2 = edges.manifold_pairs()
     t1, t2 = edges.tri[h1], edges.tri[h2]
     link = labels[t1] == labels[t2]
-    comp = _components(len(labels), t1[link], t2[link])
+    comp = components(len(labels), t1[link], t2[link])
     n_comp = int(comp.max()) + 1
     comp_label = np.empty(n_comp, dtype=np.int64)
     comp_label[comp] = labels
@@ -359,14 +320,14 @@ def partition(boundary: Boundary, mesh: FEMesh, *, face_array: str | None = None
     those regions is then split where the principal curvatures jump, which separates
     faces that meet tangentially (a fillet and the planes it blends); faces whose
     curvature is continuous across the junction as well stay merged (see
-    :func:`meshcad_vtk.core.segment.curvature_split`). Tagged faces are never split by
+    :func:`meshcad_vtk.core.topology.segment.curvature_split`). Tagged faces are never split by
     curvature. A face id that covers disconnected regions is split (largest region keeps
     the id; warning).
 
     Parameters
     ----------
     boundary : Boundary
-        From :func:`~meshcad_vtk.core.boundary.boundary_surface` of ``mesh``.
+        From :func:`~meshcad_vtk.core.topology.boundary.boundary_surface` of ``mesh``.
     mesh : FEMesh
         The mesh, for its surface cells, cell data, cell sets and field data.
     face_array : str, optional
@@ -392,7 +353,7 @@ def partition(boundary: Boundary, mesh: FEMesh, *, face_array: str | None = None
     cos_feature = _check_feature_angle(feature_angle)
     split = _check_flag(curvature_split, "curvature_split")
     m = len(boundary.triangles)
-    edges = _Edges(boundary.triangles, len(boundary.points))
+    edges = MeshEdges(boundary.triangles, len(boundary.points))
     labels = np.full(m, -1, dtype=np.int64)
     names: dict = {}
     tags = _surface_tags(mesh, face_array)
@@ -424,7 +385,7 @@ def partition(boundary: Boundary, mesh: FEMesh, *, face_array: str | None = None
 # --------------------------------------------------------------------------------------
 # Corners, loops, chains
 # --------------------------------------------------------------------------------------
-def _corner_mask(boundary: Boundary, edges: _Edges, labels: np.ndarray) -> np.ndarray:
+def _corner_mask(boundary: Boundary, edges: MeshEdges, labels: np.ndarray) -> np.ndarray:
     """Corners: 3+ faces meet, a free border meets a face border, or a sharp turn."""
     n = len(boundary.points)
     lo_lab, hi_lab = edges.label_range(labels)
@@ -476,52 +437,8 @@ def corner_vertices(boundary: Boundary, labels: np.ndarray) -> np.ndarray:
         Sorted indices into ``boundary.points``.
     """
     labels = _check_labels(boundary, labels)
-    edges = _Edges(boundary.triangles, len(boundary.points))
+    edges = MeshEdges(boundary.triangles, len(boundary.points))
     return np.flatnonzero(_corner_mask(boundary, edges, labels)).astype(np.int64)
-
-
-def _cycles(succ: np.ndarray) -> list[np.ndarray]:
-    """Cycles of a permutation, each in successor order starting at its smallest element.
-
-    Pointer jumping (log2 of the length rounds of array ops): first the smallest index of
-    each cycle, then, with each cycle cut before it, the distance to the cut.
-    """
-    n = len(succ)
-    rep = np.arange(n)
-    p = succ.copy()
-    span = 1
-    while span < n:
-        rep = np.minimum(rep, rep[p])
-        p = p[p]
-        span *= 2
-    nxt = succ.copy()
-    last = succ == rep  # the element before the cycle's start
-    nxt[last] = np.flatnonzero(last)
-    dist = (~last).astype(np.int64)
-    span = 1
-    while span < n:
-        dist = dist + dist[nxt]
-        nxt = nxt[nxt]
-        span *= 2
-    order = np.lexsort((-dist, rep))
-    cut = np.flatnonzero(np.diff(rep[order])) + 1
-    return np.split(order, cut)
-
-
-def _border_cycles(a: np.ndarray, b: np.ndarray, face_id: int) -> list[np.ndarray]:
-    """Directed border edges a -> b -> closed cycles (edge positions in walking order)."""
-    out_order = np.argsort(a, kind="stable")
-    in_order = np.argsort(b, kind="stable")
-    if not np.array_equal(a[out_order], b[in_order]):
-        raise MeshTopologyError(
-            f"face {face_id}: its border does not close into loops (triangles not "
-            "consistently oriented, or a non-manifold border). Fix the orientation of the "
-            "shell's cells.")
-    succ = np.empty(len(a), dtype=np.int64)
-    # At a vertex with several in- and out-edges (two loops touching) the pairing is by
-    # edge order, which may join the loops into one.
-    succ[in_order] = out_order
-    return _cycles(succ)
 
 
 def _canonical_open(chain: np.ndarray) -> np.ndarray:
@@ -586,9 +503,9 @@ def build_faces(boundary: Boundary, labels: np.ndarray, names: dict | None = Non
     labels = _check_labels(boundary, labels)
     names = names or {}
     pts = boundary.points
-    edges = _Edges(boundary.triangles, len(pts))
+    edges = MeshEdges(boundary.triangles, len(pts))
     corner = _corner_mask(boundary, edges, labels)
-    body = _components(len(labels), edges.tri, edges.tri[edges.order[edges.start[edges.edge]]])
+    body = components(len(labels), edges.tri, edges.tri[edges.order[edges.start[edges.edge]]])
 
     # A half-edge is on its face's border when no other triangle of the face shares it.
     lab_h = labels[edges.tri]
@@ -611,7 +528,7 @@ def build_faces(boundary: Boundary, labels: np.ndarray, names: dict | None = Non
         vertex_index = np.unique(tri)
         loops, neighbours = [], {}
         if len(hes):
-            cycles = _border_cycles(edges.a[hes], edges.b[hes], fid)
+            cycles = border_cycles(edges.a[hes], edges.b[hes], fid)
             glob = [edges.a[hes[c]] for c in cycles]
             length = [np.linalg.norm(pts[np.roll(g, -1)] - pts[g], axis=1).sum() for g in glob]
             for k in np.argsort(-np.asarray(length), kind="stable"):

@@ -16,7 +16,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ..errors import FitError
+from ...errors import FitError
 from .bspline import basis_functions, clamped_knots, periodic_knots
 
 

@@ -21,31 +21,10 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from ..errors import InputError
+from ...errors import InputError
+from .. import _checks
 
 __all__ = ["loop_subdivide", "loop_matrix"]
-
-
-def _check(points, triangles):
-    try:
-        pts = np.asarray(points, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"points must be an (n, 3) float array: {exc}") from None
-    if pts.ndim != 2 or pts.shape[1] != 3:
-        raise InputError(f"points must have shape (n, 3), got {pts.shape}")
-    if not np.all(np.isfinite(pts)):
-        raise InputError("points contain NaN or inf; clean the mesh coordinates first")
-    tri = np.asarray(triangles)
-    if tri.size == 0:
-        return pts, np.zeros((0, 3), dtype=np.int64)
-    if tri.ndim != 2 or tri.shape[1] != 3 or not np.issubdtype(tri.dtype, np.integer):
-        raise InputError(f"triangles must be an (m, 3) integer array, got {tri.shape} {tri.dtype}")
-    tri = tri.astype(np.int64)
-    if tri.min() < 0 or tri.max() >= len(pts):
-        raise InputError(
-            f"triangles index points 0..{len(pts) - 1} but contain {tri.min()}..{tri.max()}"
-        )
-    return pts, tri
 
 
 def loop_matrix(n: int, triangles):
@@ -167,7 +146,8 @@ def loop_subdivide(points, triangles, *, levels=1):
     triangles : (4^levels m, 3) int64
         The refined triangles.
     """
-    pts, tri = _check(points, triangles)
+    pts = _checks.points(points)
+    tri = _checks.triangles(triangles, len(pts))
     if isinstance(levels, (bool, np.bool_)) or not isinstance(levels, (int, np.integer)) or levels < 0:
         raise InputError(f"levels={levels!r}: give a non-negative integer")
     for _ in range(int(levels)):

@@ -10,10 +10,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InputError, ParametrizationError
-from .bspline import BSplineSurface, clamped_knots, degree_pair, periodic_knots
-from .geometry import TriangleMesh, unwrap_periodic
-from .lsq import DENSE_UNKNOWNS, Rows, rows_at, spd_solve, structure
+from ...errors import InputError, ParametrizationError
+from .. import _checks
+from ..spline.bspline import BSplineSurface, clamped_knots, degree_pair, periodic_knots
+from ..topology.geometry import TriangleMesh, unwrap_periodic
+from ..spline.lsq import DENSE_UNKNOWNS, Rows, rows_at, spd_solve, structure
 from .param import parametrize, pca_frame
 
 #: Default tolerance, relative to the bounding-box diagonal of the points.
@@ -203,16 +204,9 @@ class _Problem:
         return c + delta.reshape(self.n, 3)
 
 def _validate(points, degree, size, tolerance, triangles):
-    try:
-        p = np.asarray(points, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"points must be an (n, 3) array of numbers ({exc}).") from None
-    if p.ndim != 2 or p.shape[1] != 3:
-        raise InputError(f"points must have shape (n, 3), got {p.shape}.")
+    p = _checks.points(points)
     if len(p) < 3:
         raise InputError(f"At least 3 points are needed to fit a surface, got {len(p)}.")
-    if not np.all(np.isfinite(p)):
-        raise InputError(f"points contain {int((~np.isfinite(p)).any(1).sum())} rows with NaN or inf.")
     ku, kv = degree_pair(degree)
     if not (1 <= ku <= 5 and 1 <= kv <= 5):
         raise InputError(f"degree must be between 1 and 5, got {degree}.")
@@ -235,12 +229,7 @@ def _validate(points, degree, size, tolerance, triangles):
         if not np.isfinite(tolerance) or tolerance <= 0:
             raise InputError(f"tolerance must be a positive finite length, got {tolerance}.")
     if triangles is not None:
-        t = np.asarray(triangles)
-        if t.ndim != 2 or t.shape[1] != 3 or not np.issubdtype(t.dtype, np.integer):
-            raise InputError(f"triangles must be an (m, 3) integer array, got {t.shape} {t.dtype}.")
-        if len(t) and (t.min() < 0 or t.max() >= len(p)):
-            raise InputError(f"triangles index points out of range [0, {len(p)}).")
-        triangles = t.astype(np.int64)
+        triangles = _checks.triangles(triangles, len(p))
     return p, (ku, kv), size, tolerance, triangles
 
 

@@ -35,13 +35,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
+from ...errors import InputError
+from .. import _checks
+from ..topology.boundary import MeshEdges
+from ..topology.geometry import unit_rows
+from ..topology.normals import vertex_normals
 
 __all__ = [
     "QUARTIC_INDEX",
     "BORDER_CORNER_ANGLE",
     "WaltonPatches",
-    "vertex_normals",
     "edge_cubics",
     "patch_control_points",
     "evaluate_patches",
@@ -114,92 +117,21 @@ class WaltonPatches:
 # validation and small helpers
 
 
-def _check_points(points) -> np.ndarray:
-    try:
-        pts = np.asarray(points, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"points must be an (n, 3) float array: {exc}") from None
-    if pts.ndim != 2 or pts.shape[1] != 3:
-        raise InputError(f"points must have shape (n, 3), got {pts.shape}")
-    if not np.all(np.isfinite(pts)):
-        raise InputError("points contain NaN or inf; clean the mesh coordinates first")
-    return pts
-
-
-def _check_triangles(triangles, n: int) -> np.ndarray:
-    tri = np.asarray(triangles)
-    if tri.size == 0:
-        return np.zeros((0, 3), dtype=np.int64)
-    if tri.ndim != 2 or tri.shape[1] != 3:
-        raise InputError(f"triangles must have shape (m, 3), got {tri.shape}")
-    if not np.issubdtype(tri.dtype, np.integer):
-        if not np.issubdtype(tri.dtype, np.floating) or np.any(tri != np.round(tri)):
-            raise InputError(f"triangles must hold integer point indices, got dtype {tri.dtype}")
-    tri = tri.astype(np.int64)
-    if tri.min() < 0 or tri.max() >= n:
-        raise InputError(
-            f"triangles index points 0..{n - 1} but contain {tri.min()}..{tri.max()}; "
-            "indices must be 0-based into points"
-        )
-    return tri
-
-
 def _check_normals(normals, n: int) -> np.ndarray:
     nrm = np.asarray(normals, dtype=np.float64)
     if nrm.shape != (n, 3):
         raise InputError(f"normals must have shape ({n}, 3) like points, got {nrm.shape}")
     if not np.all(np.isfinite(nrm)):
         raise InputError("normals contain NaN or inf")
-    return _unit(nrm)
+    return unit_rows(nrm)
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.einsum("...i,...i->...", a, b)
 
 
-def _unit(v: np.ndarray) -> np.ndarray:
-    """Rows scaled to unit length; zero rows stay zero (no warning, no NaN)."""
-    v = np.asarray(v, dtype=np.float64)
-    length = np.linalg.norm(v, axis=-1, keepdims=True)
-    return np.divide(v, length, out=np.zeros_like(v), where=length > 0)
-
-
 # ---------------------------------------------------------------------------------------
 # normals and edge cubics
-
-
-def vertex_normals(points, triangles) -> np.ndarray:
-    """Angle-weighted unit normals at the nodes (paper eq. 5-6).
-
-    Each triangle's unit normal is weighted by the triangle's corner angle at the node
-    (eq. 6 normalises the weights; renormalising the sum to unit length does the same).
-
-    Parameters
-    ----------
-    points : (n, 3) float
-        Node coordinates.
-    triangles : (m, 3) int
-        Consistently oriented triangles, indices into ``points``.
-
-    Returns
-    -------
-    (n, 3) float64
-        Unit normals. Rows of nodes used by no (non-degenerate) triangle are zero.
-    """
-    pts = _check_points(points)
-    tri = _check_triangles(triangles, len(pts))
-    out = np.zeros_like(pts)
-    if len(tri) == 0:
-        return out
-    p = pts[tri]  # (m, 3, 3)
-    face_n = _unit(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]))
-    for c in range(3):
-        a = p[:, (c + 1) % 3] - p[:, c]
-        b = p[:, (c + 2) % 3] - p[:, c]
-        # atan2 of |a x b| and a.b is accurate for small and near-straight angles.
-        angle = np.arctan2(np.linalg.norm(np.cross(a, b), axis=1), _dot(a, b))
-        np.add.at(out, tri[:, c], face_n * angle[:, None])
-    return _unit(out)
 
 
 def edge_cubics(P0, P3, N0, N3, T0=None, T3=None):
@@ -232,12 +164,12 @@ def edge_cubics(P0, P3, N0, N3, T0=None, T3=None):
     """
     P0 = np.atleast_2d(np.asarray(P0, dtype=np.float64))
     P3 = np.atleast_2d(np.asarray(P3, dtype=np.float64))
-    N0 = _unit(np.atleast_2d(np.asarray(N0, dtype=np.float64)))
-    N3 = _unit(np.atleast_2d(np.asarray(N3, dtype=np.float64)))
+    N0 = unit_rows(np.atleast_2d(np.asarray(N0, dtype=np.float64)))
+    N3 = unit_rows(np.atleast_2d(np.asarray(N3, dtype=np.float64)))
     shapes = {P0.shape, P3.shape, N0.shape, N3.shape}
     chord = P3 - P0
-    T0 = _unit(chord) if T0 is None else _unit(np.atleast_2d(np.asarray(T0, dtype=np.float64)))
-    T3 = _unit(chord) if T3 is None else _unit(np.atleast_2d(np.asarray(T3, dtype=np.float64)))
+    T0 = unit_rows(chord) if T0 is None else unit_rows(np.atleast_2d(np.asarray(T0, dtype=np.float64)))
+    T3 = unit_rows(chord) if T3 is None else unit_rows(np.atleast_2d(np.asarray(T3, dtype=np.float64)))
     shapes |= {T0.shape, T3.shape}
     if len(shapes) != 1 or P0.shape[-1] != 3:
         raise InputError(f"edge_cubics needs equal (e, 3) arrays, got shapes {sorted(shapes)}")
@@ -255,32 +187,6 @@ def edge_cubics(P0, P3, N0, N3, T0=None, T3=None):
 
 # ---------------------------------------------------------------------------------------
 # topology: unique edges, border tangents
-
-
-@dataclass
-class _Edges:
-    """Unique undirected edges of a triangle set and the triangles' use of them."""
-
-    edges: np.ndarray  # (E, 2) int, edges[:, 0] < edges[:, 1]
-    tri_edge: np.ndarray  # (m, 3) int, unique edge of triangle edge e
-    tri_flip: np.ndarray  # (m, 3) bool, triangle edge runs edges[:, 1] -> edges[:, 0]
-    count: np.ndarray  # (E,) int, triangles using the edge
-
-
-def _unique_edges(tri: np.ndarray) -> _Edges:
-    half = np.stack([tri, np.roll(tri, -1, axis=1)], axis=2).reshape(-1, 2)  # edge e: v_e -> v_e+1
-    key = np.sort(half, axis=1)
-    base = int(key.max()) + 1 if len(key) else 1
-    # 1-D integer keys: much faster than np.unique(axis=0).
-    code, inverse, count = np.unique(key[:, 0] * base + key[:, 1], return_inverse=True,
-                                     return_counts=True)
-    inverse = np.asarray(inverse).reshape(-1)
-    return _Edges(
-        edges=np.stack([code // base, code % base], axis=1),
-        tri_edge=inverse.reshape(-1, 3),
-        tri_flip=(half[:, 0] > half[:, 1]).reshape(-1, 3),
-        count=count,
-    )
 
 
 def _border_tangents_estimate(pts: np.ndarray, border: np.ndarray) -> np.ndarray:
@@ -319,7 +225,7 @@ def _border_tangents_estimate(pts: np.ndarray, border: np.ndarray) -> np.ndarray
         h0, h1 = np.sqrt(la), np.sqrt(lb)
         with np.errstate(divide="ignore", invalid="ignore"):
             m = (a * (h1 / (h0 * (h0 + h1)))[:, None] + b * (h0 / (h1 * (h0 + h1)))[:, None])
-        tangent[idx] = _unit(np.where(ok[:, None], m, 0.0))
+        tangent[idx] = unit_rows(np.where(ok[:, None], m, 0.0))
 
     out = np.zeros((len(border), 2, 3))
     for end in range(2):
@@ -330,7 +236,7 @@ def _border_tangents_estimate(pts: np.ndarray, border: np.ndarray) -> np.ndarray
         corner = ~smooth[node]
         beyond = np.where(nb1[other] == node, nb2[other], nb1[other])
         use_q = corner & smooth[other] & (beyond >= 0)
-        one = _unit(direction)
+        one = unit_rows(direction)
         if np.any(use_q):
             p0, p1, p2 = pts[node[use_q]], pts[other[use_q]], pts[beyond[use_q]]
             h0 = np.sqrt(np.linalg.norm(p1 - p0, axis=1))[:, None]
@@ -341,7 +247,7 @@ def _border_tangents_estimate(pts: np.ndarray, border: np.ndarray) -> np.ndarray
                     + p1 * ((h0 + h1) / (h0 * h1))
                     - p2 * (h0 / (h1 * (h0 + h1)))
                 )
-            d0 = _unit(np.nan_to_num(d0, nan=0.0, posinf=0.0, neginf=0.0))
+            d0 = unit_rows(np.nan_to_num(d0, nan=0.0, posinf=0.0, neginf=0.0))
             good = np.linalg.norm(d0, axis=1) > 0
             sel = np.flatnonzero(use_q)
             one[sel[good]] = d0[good]
@@ -381,7 +287,7 @@ def _parse_tangents(boundary_tangents, n: int):
         raise InputError("boundary_tangents contain NaN or inf")
     if np.any(np.linalg.norm(tang, axis=2) == 0):
         raise InputError("boundary_tangents contain a zero vector; give unit tangents")
-    return edges, _unit(tang)
+    return edges, unit_rows(tang)
 
 
 @dataclass
@@ -389,18 +295,18 @@ class _Setup:
     pts: np.ndarray
     tri: np.ndarray
     normals: np.ndarray  # (n, 3) unit, border-adjusted
-    topo: _Edges
+    topo: MeshEdges
     cubic: np.ndarray  # (E, 4, 3) per unique edge, edges[:, 0] -> edges[:, 1]
 
 
 def _setup(points, triangles, normals, boundary_tangents) -> _Setup:
-    pts = _check_points(points)
-    tri = _check_triangles(triangles, len(pts))
+    pts = _checks.points(points)
+    tri = _checks.triangles(triangles, len(pts))
     nrm = vertex_normals(pts, tri) if normals is None else _check_normals(normals, len(pts))
-    topo = _unique_edges(tri)
+    topo = MeshEdges(tri, len(pts))
     E = len(topo.edges)
     a_idx, b_idx = topo.edges[:, 0], topo.edges[:, 1]
-    chord = _unit(pts[b_idx] - pts[a_idx])
+    chord = unit_rows(pts[b_idx] - pts[a_idx])
     tang = np.stack([chord, chord], axis=1)  # (E, 2, 3), default eq. 8
     constrained = np.zeros(E, dtype=bool)
 
@@ -465,7 +371,7 @@ def _orthogonalise_normals(nrm, edges, tang) -> np.ndarray:
     old = nrm[nodes]
     parallel = lam[:, 1] <= np.tan(np.radians(_PARALLEL_ANGLE) / 2) ** 2 * lam[:, 2]
     main = vec[:, :, 2]
-    projected = _unit(old - _dot(old, main)[:, None] * main)
+    projected = unit_rows(old - _dot(old, main)[:, None] * main)
     ortho = vec[:, :, 0]
     s = np.sign(_dot(ortho, old))
     s[s == 0] = 1.0
@@ -740,10 +646,10 @@ def insert_points(points, triangles, *, method="walton", level="centroid", norma
     """
     if method not in INSERT_METHODS:
         raise InputError(f"method={method!r} is unknown; choose one of {', '.join(INSERT_METHODS)}")
-    pts = _check_points(points)
+    pts = _checks.points(points)
     n = len(pts)
     if method == "none":
-        _check_triangles(triangles, n)
+        _checks.triangles(triangles, n)
         return pts.copy(), np.zeros(n, dtype=bool)
     if method == "loop":
         from .subdivision import loop_subdivide

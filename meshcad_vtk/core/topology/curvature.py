@@ -1,7 +1,7 @@
 """Principal curvatures of a triangulated surface, per node and per triangle.
 
 Node normals and curvatures come from the same local jet fit as
-:func:`~meshcad_vtk.core.normals.quadric_normals` (the osculating jet of Cazals & Pouget
+:func:`~meshcad_vtk.core.topology.normals.quadric_normals` (the osculating jet of Cazals & Pouget
 2005): a height function over the node's tangent plane, cubic where the neighbourhood
 carries it. Its second fundamental form gives the node's shape operator.
 
@@ -21,9 +21,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .boundary import unique_rows
-from .normals import _CUBIC, _QUADRIC, MIN_NEIGHBOURS, _border_nodes, _pad, _rings
-from .walton import vertex_normals
+from .boundary import MeshEdges, unique_rows
+from .normals import (MIN_NEIGHBOURS, cubic_terms, pad_columns, quadric_terms, ring_neighbours,
+                      vertex_normals)
 
 __all__ = ["jet_curvatures", "triangle_curvatures", "split_by_label"]
 
@@ -55,13 +55,13 @@ def split_by_label(triangles: np.ndarray, labels: np.ndarray) -> tuple[np.ndarra
 def _neighbourhoods(triangles: np.ndarray, n: int, rings: int):
     """``rings``-ring neighbours, one ring wider on border nodes (as quadric_normals) and
     on nodes with fewer than ``MIN_NEIGHBOURS`` (a valence-5 node's one ring)."""
-    idx, mask = _rings(triangles, n, rings)
-    border = _border_nodes(triangles, n) | (mask.sum(axis=1) < MIN_NEIGHBOURS)
+    idx, mask = ring_neighbours(triangles, n, rings)
+    border = MeshEdges(triangles, n).border_nodes(n) | (mask.sum(axis=1) < MIN_NEIGHBOURS)
     if border.any():
-        idx_b, mask_b = _rings(triangles, n, rings + 1)
+        idx_b, mask_b = ring_neighbours(triangles, n, rings + 1)
         c = max(idx.shape[1], idx_b.shape[1])
-        idx, mask = _pad(idx, mask, c)
-        idx_b, mask_b = _pad(idx_b, mask_b, c)
+        idx, mask = pad_columns(idx, mask, c)
+        idx_b, mask_b = pad_columns(idx_b, mask_b, c)
         idx = np.where(border[:, None], idx_b, idx)
         mask = np.where(border[:, None], mask_b, mask)
     return idx, mask
@@ -120,7 +120,7 @@ def jet_curvatures(points, triangles, *, rings: int = 2):
     cnt = mask.sum(1)
     coef = np.zeros((n, 5))
     ok = np.zeros(n, dtype=bool)
-    for cols, need in ((_CUBIC, 12), (_QUADRIC, MIN_NEIGHBOURS)):
+    for cols, need in ((cubic_terms, 12), (quadric_terms, MIN_NEIGHBOURS)):
         sel = (cnt >= need) & ~ok
         if not sel.any():
             continue
