@@ -6,13 +6,11 @@ import pytest
 from meshcad_vtk.core.topology.boundary import boundary_surface, unique_rows
 from meshcad_vtk.core.topology.mesh import FEMesh
 from meshcad_vtk.errors import MeshTopologyError
+from helpers import HEX_EDGES, TET_EDGES, add_nodes, box_grid, hex_to_tets, triangle_normals
 
 # ---------------------------------------------------------------------------------------
 # Mesh builders (also used by test_faces.py)
 # ---------------------------------------------------------------------------------------
-HEX_EDGES = ((0, 1), (1, 2), (2, 3), (3, 0), (4, 5), (5, 6), (6, 7), (7, 4),
-             (0, 4), (1, 5), (2, 6), (3, 7))
-TET_EDGES = ((0, 1), (1, 2), (2, 0), (0, 3), (1, 3), (2, 3))
 WEDGE_EDGES = ((0, 1), (1, 2), (2, 0), (3, 4), (4, 5), (5, 3), (0, 3), (1, 4), (2, 5))
 PYRAMID_EDGES = ((0, 1), (1, 2), (2, 3), (3, 0), (0, 4), (1, 4), (2, 4), (3, 4))
 # hexahedron27 face centres in VTK/meshio order: -x, +x, -y, +y, -z, +z; then the body centre.
@@ -20,70 +18,14 @@ HEX27_GROUPS = ((0, 3, 4, 7), (1, 2, 5, 6), (0, 1, 4, 5), (2, 3, 6, 7), (0, 1, 2
                 (4, 5, 6, 7), tuple(range(8)))
 
 
-def box_grid(n=(3, 2, 2), size=(1.0, 2.0, 1.5), origin=(0.0, 0.0, 0.0)):
-    """Structured hexahedra of a box: (points, (c, 8) cells), positively oriented."""
-    axes = [np.linspace(o, o + s, k + 1) for o, s, k in zip(origin, size, n)]
-    pts = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
-    idx = np.arange(len(pts)).reshape(n[0] + 1, n[1] + 1, n[2] + 1)
-    i, j, k = (a.ravel() for a in np.meshgrid(*map(np.arange, n), indexing="ij"))
-    cells = np.stack([idx[i, j, k], idx[i + 1, j, k], idx[i + 1, j + 1, k], idx[i, j + 1, k],
-                      idx[i, j, k + 1], idx[i + 1, j, k + 1], idx[i + 1, j + 1, k + 1],
-                      idx[i, j + 1, k + 1]], axis=1)
-    return pts, cells
 
 
-def tet_volume(points, tets):
-    p = points[tets]
-    return np.einsum("ij,ij->i", p[:, 1] - p[:, 0],
-                     np.cross(p[:, 2] - p[:, 0], p[:, 3] - p[:, 0])) / 6.0
 
 
-def hex_to_tets(points, hexes):
-    """Six tets per hex around the 0-6 diagonal (conforming between translated hexes)."""
-    split = [(0, 1, 2, 6), (0, 2, 3, 6), (0, 3, 7, 6), (0, 7, 4, 6), (0, 4, 5, 6), (0, 5, 1, 6)]
-    tets = np.concatenate([hexes[:, list(s)] for s in split])
-    neg = tet_volume(points, tets) < 0
-    tets[neg] = tets[neg][:, [0, 2, 1, 3]]
-    return tets
 
 
-def add_nodes(points, cells, groups):
-    """Append one node per node group (edge, face, body) at the group's mean, shared
-    between cells by the group's sorted global ids."""
-    new_cols, new_pts = [], []
-    n = len(points)
-    for size in sorted({len(g) for g in groups}):
-        sel = [g for g in groups if len(g) == size]
-        keys = np.sort(np.stack([cells[:, list(g)] for g in sel], axis=1), axis=2)  # (c, q, s)
-        flat = keys.reshape(-1, size)
-        uniq, inv = np.unique(flat, axis=0, return_inverse=True)
-        inv = inv.reshape(len(cells), len(sel))
-        new_pts.append(points[uniq].mean(axis=1))
-        new_cols.append((size, [sel.index(g) for g in sel], inv + n))
-        n += len(uniq)
-    cols = {}
-    for size, _, ids in new_cols:
-        for q, g in enumerate([g for g in groups if len(g) == size]):
-            cols[g] = ids[:, q]
-    extra = np.stack([cols[g] for g in groups], axis=1)
-    return np.concatenate([points] + new_pts), np.concatenate([cells, extra], axis=1)
 
 
-def tube_mesh(nt=16, nr=2, nz=2, r=(1.0, 2.0), h=1.0):
-    """Annulus x height as positively oriented hexahedra."""
-    rr = np.linspace(r[0], r[1], nr + 1)
-    tt = np.linspace(0, 2 * np.pi, nt, endpoint=False)
-    zz = np.linspace(0, h, nz + 1)
-    R, T, Z = np.meshgrid(rr, tt, zz, indexing="ij")
-    pts = np.stack([R * np.cos(T), R * np.sin(T), Z], -1).reshape(-1, 3)
-    idx = np.arange(len(pts)).reshape(nr + 1, nt, nz + 1)
-    i, j, k = (a.ravel() for a in np.meshgrid(np.arange(nr), np.arange(nt), np.arange(nz),
-                                               indexing="ij"))
-    jn = (j + 1) % nt
-    cells = np.stack([idx[i, j, k], idx[i + 1, j, k], idx[i + 1, jn, k], idx[i, jn, k],
-                      idx[i, j, k + 1], idx[i + 1, j, k + 1], idx[i + 1, jn, k + 1],
-                      idx[i, jn, k + 1]], axis=1)
-    return FEMesh(points=pts, cells={"hexahedron": cells})
 
 
 def tube_volume(nt=16, r=(1.0, 2.0), h=1.0):
@@ -96,9 +38,6 @@ def enclosed_volume(points, triangles):
     return np.einsum("ij,ij->", p[:, 0], np.cross(p[:, 1], p[:, 2])) / 6.0
 
 
-def triangle_normals(points, triangles):
-    p = points[triangles]
-    return np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
 
 
 # ---------------------------------------------------------------------------------------

@@ -10,8 +10,8 @@ from meshcad_vtk.core.topology.faces import (FREE_BORDER, build_faces, corner_ve
                                     faces_from_mesh, partition)
 from meshcad_vtk.core.topology.mesh import FEMesh
 from meshcad_vtk.errors import InputError, MeshcadWarning
-from test_boundary import (HEX_EDGES, TET_EDGES, add_nodes, box_grid, hex_to_tets,
-                           triangle_normals, tube_mesh)
+from helpers import (HEX_EDGES, TET_EDGES, add_nodes, box_grid, hex_to_tets, triangle_normals,
+                     tube_mesh)
 
 SIZE = (1.0, 2.0, 1.5)
 

@@ -17,6 +17,16 @@ ALLOWED = {
     "cad": {"core", "cad"},
     "vtk": {"core", "io", "cad", "vtk"},
 }
+# Inside core/, in pipeline order: each part -> the parts of core it may import. The base
+# (_checks, options) is shared; edges and model sit on top.
+CORE_BASE = {"_checks", "options"}
+CORE_ALLOWED = {
+    "topology": {"topology"},
+    "insertion": {"topology", "insertion"},
+    "spline": {"spline"},
+    "fitting": {"topology", "spline", "fitting"},
+    "edges": {"topology", "spline", "fitting", "edges"},
+}
 # Third-party stack -> the only layer that imports it.
 OWNER = {"meshio": "io", "OCP": "cad", "vtkmodules": "vtk", "paraview": "paraview_plugin"}
 
@@ -68,6 +78,70 @@ def test_imports_point_one_way(path):
         if target in BASE or layer not in ALLOWED:
             continue  # pipeline, cli, pvsetup and the base use them all
         assert target in ALLOWED[layer], f"{path.relative_to(ROOT)} ({layer}) imports {mod}"
+
+
+def _core_part(path):
+    parts = path.relative_to(PKG / "core").parts
+    return parts[0] if len(parts) > 1 else path.stem
+
+
+CORE_SOURCES = sorted((PKG / "core").rglob("*.py"))
+
+
+@pytest.mark.parametrize("path", CORE_SOURCES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_core_parts_in_pipeline_order(path):
+    part = _core_part(path)
+    for mod in _imports(path):
+        names = mod.split(".")
+        if names[:2] != ["meshcad_vtk", "core"] or len(names) < 3:
+            continue
+        target = names[2]
+        if target in CORE_BASE or part not in CORE_ALLOWED:
+            continue  # the base and model/__init__ use them all
+        if part in CORE_BASE:
+            pytest.fail(f"{path.relative_to(ROOT)}: the core base imports {mod}")
+        assert target in CORE_ALLOWED[part], f"{path.relative_to(ROOT)} ({part}) imports {mod}"
+
+
+def _private_names(path):
+    """(module, name) of every private name imported from one of our modules."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    rel = path.relative_to(ROOT).with_suffix("").parts
+    out = []
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.ImportFrom) or node.module == "__future__":
+            continue
+        if node.level:
+            base = list(rel[:-1])[: len(rel) - 1 - (node.level - 1)]
+            mod = ".".join(base + ([node.module] if node.module else []))
+        else:
+            mod = node.module or ""
+        if not mod.startswith("meshcad_vtk"):
+            continue
+        folder = ROOT.joinpath(*mod.split("."))
+        for a in node.names:
+            # A private *module* of a package is its own business; a private function,
+            # class or constant belongs to the module that defines it.
+            is_module = (folder / f"{a.name}.py").exists() or (folder / a.name).is_dir()
+            dunder = a.name.startswith("__") and a.name.endswith("__")
+            if a.name.startswith("_") and not is_module and not dunder:
+                out.append((mod, a.name))
+    return out
+
+
+@pytest.mark.parametrize("path", SOURCES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_no_module_imports_a_private_name(path):
+    assert _private_names(path) == []
+
+
+def test_the_private_name_check_sees_one():
+    # The check itself: a module that imports a private name is caught.
+    bad = PKG / "core" / "_private_check_probe.py"
+    bad.write_text("from .topology.boundary import _cycles\n")
+    try:
+        assert _private_names(bad) == [("meshcad_vtk.core.topology.boundary", "_cycles")]
+    finally:
+        bad.unlink()
 
 
 def test_core_uses_numpy_and_scipy_only():

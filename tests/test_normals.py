@@ -15,8 +15,8 @@ import pytest
 from meshcad_vtk.core.insertion import walton as W
 from meshcad_vtk.core.topology.normals import vertex_normals
 from meshcad_vtk.core.topology.normals import quadric_normals
-from test_walton import (border_nodes, cylinder_error, cylinder_surface, grid, icosphere,
-                         radial_error, slope, sphere_surface)
+from helpers import (cylinder_error, cylinder_surface, grid, icosphere, radial_error, slope,
+                     sphere_surface)
 
 
 @pytest.mark.parametrize("surface, err, box", [

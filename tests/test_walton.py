@@ -25,19 +25,15 @@ from scipy.spatial import cKDTree
 
 from meshcad_vtk.core.insertion import walton as W
 from meshcad_vtk.core.topology.normals import vertex_normals
-from meshcad_vtk.core.insertion.subdivision import loop_matrix
 from meshcad_vtk.errors import InputError
+from helpers import (border_nodes, cylinder_error, cylinder_surface, grid, icosphere, radial_error,
+                     slope, sph, sphere_surface)
 
 
 # ---------------------------------------------------------------------------------------
 # fixtures built in code
 
 
-def sph(theta, phi):
-    theta, phi = np.broadcast_arrays(np.asarray(theta, float), np.asarray(phi, float))
-    return np.stack(
-        [np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)], axis=-1
-    )
 
 
 def two_sphere_triangles(s):
@@ -50,50 +46,16 @@ def two_sphere_triangles(s):
     return pts, np.array([[0, 1, 2], [1, 0, 3]])
 
 
-def grid(nu, nv, box, surface):
-    """Structured triangulation of a parametric surface: points, triangles, exact normals."""
-    uu, vv = np.meshgrid(np.linspace(box[0], box[1], nu + 1),
-                         np.linspace(box[2], box[3], nv + 1), indexing="ij")
-    pts, nrm = surface(uu.ravel(), vv.ravel())
-    idx = np.arange((nu + 1) * (nv + 1)).reshape(nu + 1, nv + 1)
-    a, b = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel()
-    c, d = idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()
-    tri = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
-    return pts, tri, nrm
 
 
-def sphere_surface(theta, phi):
-    p = sph(theta, phi)
-    return p, p.copy()
 
 
-def cylinder_surface(theta, z):
-    p = np.stack([np.cos(theta), np.sin(theta), z], 1)
-    return p, np.stack([np.cos(theta), np.sin(theta), 0 * z], 1)
 
 
-def icosphere(level):
-    t = (1 + 5**0.5) / 2
-    v = np.array([[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t],
-                  [0, -1, -t], [0, 1, -t], [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]], float)
-    f = np.array([[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9],
-                  [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2],
-                  [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10],
-                  [8, 6, 7], [9, 8, 1]])
-    v /= np.linalg.norm(v, axis=1)[:, None]
-    for _ in range(level):
-        _, f, edges = loop_matrix(len(v), f)  # topology only; midpoints projected
-        v = np.vstack([v, 0.5 * (v[edges[:, 0]] + v[edges[:, 1]])])
-        v /= np.linalg.norm(v, axis=1)[:, None]
-    return v, f
 
 
-def radial_error(x):
-    return np.abs(np.linalg.norm(x, axis=-1) - 1.0)
 
 
-def cylinder_error(x):
-    return np.abs(np.hypot(x[..., 0], x[..., 1]) - 1.0)
 
 
 def patch_normal(patches, tri, bary, along, into, *, swap=False, h=1e-5):
@@ -113,8 +75,6 @@ def angle_deg(a, b):
     return np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b), axis=-1), np.abs(np.sum(a * b, -1))))
 
 
-def slope(h, err):
-    return np.polyfit(np.log(h), np.log(err), 1)[0]
 
 
 # ---------------------------------------------------------------------------------------
@@ -301,12 +261,6 @@ def test_exact_normals_converge_at_least_cubically(surface, err):
     assert np.all(patch < flat / 20)
 
 
-def border_nodes(tri, n):
-    e = np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1)
-    u, cnt = np.unique(e, axis=0, return_counts=True)
-    on = np.zeros(n, dtype=bool)
-    on[u[cnt == 1].ravel()] = True
-    return on
 
 
 @pytest.mark.parametrize("surface, err, box, min_slope", [

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import KernelError
-from .occ import _ocp, to_occ_curve, to_occ_surface
+from .occ import ocp_classes, to_occ_curve, to_occ_surface
 
 
 @dataclass
@@ -203,7 +203,7 @@ def _to_occ_curve2d(spline):
     from OCP.TColgp import TColgp_Array1OfPnt2d
     from OCP.TColStd import TColStd_Array1OfInteger, TColStd_Array1OfReal
 
-    from .occ import _array1, knots_and_multiplicities
+    from .occ import array1, knots_and_multiplicities
 
     c = np.asarray(spline.c, dtype=float)
     k = int(spline.k)
@@ -211,8 +211,8 @@ def _to_occ_curve2d(spline):
     poles = TColgp_Array1OfPnt2d(1, len(c))
     for i, q in enumerate(c):
         poles.SetValue(i + 1, gp_Pnt2d(float(q[0]), float(q[1])))
-    return Geom2d_BSplineCurve(poles, _array1(knots.tolist(), TColStd_Array1OfReal),
-                               _array1([int(m) for m in mults], TColStd_Array1OfInteger), k, False)
+    return Geom2d_BSplineCurve(poles, array1(knots.tolist(), TColStd_Array1OfReal),
+                               array1([int(m) for m in mults], TColStd_Array1OfInteger), k, False)
 
 
 def _piece_uv(b, piece, surface, node_uv, periodic):
@@ -448,7 +448,7 @@ def build_brep(items, plan, *, precision):
     -------
     BRep
     """
-    _ocp()  # a clear KernelError when OCP is missing
+    ocp_classes()  # a clear KernelError when OCP is missing
     from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeSolid, BRepBuilderAPI_Sewing
     from OCP.BRepCheck import BRepCheck_Analyzer
     from OCP.BRepGProp import BRepGProp

@@ -16,7 +16,9 @@ from ..errors import InputError, KernelError
 KNOT_MERGE = 1e-12
 
 
-def _ocp():
+def ocp_classes():
+    """The OCP classes the conversions use, by short name; a clear KernelError when OCP
+    is missing."""
     try:
         from OCP.Geom import Geom_BSplineCurve, Geom_BSplineSurface
         from OCP.gp import gp_Pnt
@@ -57,7 +59,8 @@ def knots_and_multiplicities(t, k, n, periodic):
     return t[starts], mults
 
 
-def _array1(values, cls):
+def array1(values, cls):
+    """A 1-based OCCT array of class ``cls`` holding ``values``."""
     a = cls(1, len(values))
     for i, v in enumerate(values):
         a.SetValue(i + 1, v)
@@ -72,7 +75,7 @@ def to_occ_surface(surface):
     KernelError
         When OCCT rejects the definition.
     """
-    o = _ocp()
+    o = ocp_classes()
     (tu, tv), (ku, kv) = surface.knots, surface.degree
     pu, pv = surface.periodic
     c = surface.control_points
@@ -90,9 +93,9 @@ def to_occ_surface(surface):
     try:
         g = o["Geom_BSplineSurface"](
             poles,
-            _array1(ku_knots.tolist(), o["Array1OfReal"]), _array1(kv_knots.tolist(), o["Array1OfReal"]),
-            _array1([int(m) for m in ku_mults], o["Array1OfInteger"]),
-            _array1([int(m) for m in kv_mults], o["Array1OfInteger"]),
+            array1(ku_knots.tolist(), o["Array1OfReal"]), array1(kv_knots.tolist(), o["Array1OfReal"]),
+            array1([int(m) for m in ku_mults], o["Array1OfInteger"]),
+            array1([int(m) for m in kv_mults], o["Array1OfInteger"]),
             ku, kv, bool(pu), bool(pv))
     except Exception as exc:  # OCCT raises Standard_ConstructionError
         raise KernelError(f"OCCT rejected the B-spline surface {surface!r}: {exc}") from exc
@@ -101,7 +104,7 @@ def to_occ_surface(surface):
 
 def to_occ_curve(curve):
     """A ``Geom_BSplineCurve`` equal to a :class:`~meshcad_vtk.core.spline.curves.BSplineCurve`."""
-    o = _ocp()
+    o = ocp_classes()
     t, k = np.asarray(curve.knots, dtype=float), int(curve.degree)
     c = np.asarray(curve.control_points, dtype=float)
     periodic = bool(getattr(curve, "periodic", False))
@@ -115,8 +118,8 @@ def to_occ_curve(curve):
     for i, p in enumerate(c):
         poles.SetValue(i + 1, o["gp_Pnt"](*map(float, p)))
     try:
-        return o["Geom_BSplineCurve"](poles, _array1(knots.tolist(), o["Array1OfReal"]),
-                                      _array1([int(m) for m in mults], o["Array1OfInteger"]),
+        return o["Geom_BSplineCurve"](poles, array1(knots.tolist(), o["Array1OfReal"]),
+                                      array1([int(m) for m in mults], o["Array1OfInteger"]),
                                       k, periodic)
     except Exception as exc:
         raise KernelError(f"OCCT rejected the B-spline curve: {exc}") from exc

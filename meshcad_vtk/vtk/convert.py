@@ -129,7 +129,8 @@ def _is_string(arr):
     return isinstance(arr, vtkStringArray)
 
 
-def _set_field(fd, name, value):
+def set_field(fd, name, value):
+    """Add ``value`` (a string, a number or an array) to field data ``fd`` as ``name``."""
     if isinstance(value, str):
         fd.AddArray(_string_array(name, [value]))
     else:
@@ -190,11 +191,11 @@ def polydata(points, triangles, *, point_data=None, field_data=None, cell_data=N
         out.GetCellData().AddArray(_vtk_array(values, name))
     for name, value in (field_data or {}).items():
         if isinstance(value, str):
-            _set_field(out.GetFieldData(), name, value)
+            set_field(out.GetFieldData(), name, value)
         elif np.ndim(value) == 0:
-            _set_field(out.GetFieldData(), name, float(value))
+            set_field(out.GetFieldData(), name, float(value))
         else:
-            _set_field(out.GetFieldData(), name, value)
+            set_field(out.GetFieldData(), name, value)
     return out
 
 
@@ -297,11 +298,11 @@ def unstructured_grid(mesh):
         v = np.asarray(value)
         if v.dtype.kind in "biuf":
             fd.AddArray(_vtk_array(np.atleast_1d(v).ravel(), FIELD_DATA_PREFIX + str(name)))
-    _set_field(fd, "source", mesh.source or "")
-    _set_field(fd, "displacement", mesh.displacement or "")
-    _set_field(fd, "scale", float(mesh.scale))
+    set_field(fd, "source", mesh.source or "")
+    set_field(fd, "displacement", mesh.displacement or "")
+    set_field(fd, "scale", float(mesh.scale))
     if mesh.time is not None:
-        _set_field(fd, "TimeValue", float(mesh.time))
+        set_field(fd, "TimeValue", float(mesh.time))
     return grid
 
 
@@ -548,10 +549,10 @@ def boundary_polydata(mesh, boundary, labels, names):
     ids = sorted(int(i) for i in names)
     fd.AddArray(_vtk_array(np.array(ids, dtype=np.int64), "face_ids"))
     fd.AddArray(_string_array("face_names", [names[i] or "" for i in ids]))
-    _set_field(fd, "source", mesh.source or "")
-    _set_field(fd, "displacement", mesh.displacement or "")
-    _set_field(fd, "scale", float(mesh.scale))
-    _set_field(fd, "diagonal", float(mesh.diagonal))
+    set_field(fd, "source", mesh.source or "")
+    set_field(fd, "displacement", mesh.displacement or "")
+    set_field(fd, "scale", float(mesh.scale))
+    set_field(fd, "diagonal", float(mesh.diagonal))
     return out
 
 
@@ -736,13 +737,13 @@ def fit_blocks(rec, *, samples=None, face_ids=None):
         else:
             block = vtkPolyData()
         fd = block.GetFieldData()
-        _set_field(fd, "model", model)
+        set_field(fd, "model", model)
         for name, value in _face_fields(fr).items():
-            _set_field(fd, name, value)
+            set_field(fd, name, value)
         by_id[fr.id] = block
     ids = [fr.id for fr in rec.faces] if face_ids is None else [int(i) for i in face_ids]
     mb = multiblock([(f"face_{i}", by_id.get(i)) for i in ids])
-    _set_field(mb.GetFieldData(), "model", model)
+    set_field(mb.GetFieldData(), "model", model)
     mb.GetFieldData().AddArray(_vtk_array(np.array(ids, dtype=np.int64), "face_ids"))
     return mb
 

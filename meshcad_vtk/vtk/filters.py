@@ -365,7 +365,7 @@ class BoundaryFaces(_Displacement, _Algorithm):
                                   feature_angle=self._feature_angle,
                                   curvature_split=self._curvature_split)
         out = convert.boundary_polydata(mesh, boundary, labels, names)
-        convert._set_field(out.GetFieldData(), "partition", json.dumps(
+        convert.set_field(out.GetFieldData(), "partition", json.dumps(
             {"face_array": self._face_array or None, "feature_angle": self._feature_angle}))
         return out
 
@@ -581,7 +581,7 @@ class FitFaces(_Algorithm):
         for i in range(mb.GetNumberOfBlocks()):
             block = mb.GetBlock(i)
             if block is not None:
-                convert._set_field(block.GetFieldData(), "rank", np.array([piece], dtype=np.int64))
+                convert.set_field(block.GetFieldData(), "rank", np.array([piece], dtype=np.int64))
         return mb
 
 

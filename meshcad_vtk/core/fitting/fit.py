@@ -327,7 +327,7 @@ def _orthogonal(surf, points, uv, newton=4, prob=None, first=None):
     is the basis at ``uv`` when known (from the previous surface on the same knots).
     """
     tol = FOOT_TOL if prob is not None else 1e-11
-    u, v, basis, (foot, su, sv) = surf._foot_points(points, uv[:, 0], uv[:, 1], newton,
+    u, v, basis, (foot, su, sv) = surf.foot_points(points, uv[:, 0], uv[:, 1], newton,
                                                     first=first, tol=tol)
     d = np.linalg.norm(points - foot, axis=1)
     uv = np.column_stack([u, v])

@@ -264,7 +264,7 @@ class BSplineSurface:
             out.append(acc.T if transposed else acc)
         return out
 
-    def _foot_points(self, points, u0, v0, iterations, *, first=None, tol=1e-11):
+    def foot_points(self, points, u0, v0, iterations, *, first=None, tol=1e-11):
         """Warm-started Gauss-Newton point inversion that also hands back what the fit
         reuses at the foot points: ``(u, v, basis, [S, Su, Sv])``, ``basis`` the 1-D basis
         (values and first derivatives) of :meth:`_basis` at the foot points.
