@@ -67,9 +67,9 @@ def fit_method(points, triangles, method, *, size=None, paper=False):
     if paper:
         from meshcad_vtk.core.fitting.param import plane_parametrization
 
-        return fit_surface(pts, size=size, lm_iterations=0,
+        return fit_surface(pts, control_points=size, lm_iterations=0,
                            parametrization=plane_parametrization(pts)), len(pts)
-    return fit_surface(pts, size=size, triangles=tri), len(pts)
+    return fit_surface(pts, control_points=size, triangles=tri), len(pts)
 
 
 def exact_distance(p, iterations=30):

@@ -66,7 +66,7 @@ def run_ours(fit, ds, samples, *, size, repeats, tolerance=None):
     """Fit with ours, time it (median of ``repeats``), score by ``surface.project``."""
     name = "ours default" if size is None else f"ours {size}x{size}"
     rec = {"method": name}
-    kwargs = {} if size is None else {"size": size}
+    kwargs = {} if size is None else {"control_points": size}
     if tolerance is not None:
         kwargs["tolerance"] = tolerance
     try:

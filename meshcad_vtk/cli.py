@@ -12,6 +12,7 @@ import sys
 import time
 
 from ._version import __version__
+from .core.options import OPTIONS
 from .errors import InputError, MeshcadError
 
 EXIT_OK, EXIT_INPUT, EXIT_PARTIAL = 0, 2, 3
@@ -37,14 +38,65 @@ class _Progress:
         self.stream.flush()
 
 
-def _positive_int(text):
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
+def _parse(opt):
+    """argparse's ``type`` for an option: text -> the option's kind (its range is checked
+    once, by FitOptions, with the library's message)."""
+    def parse(text):
+        if opt.kind == "level" and text == "centroid":
+            return text
+        try:
+            return int(text) if opt.kind in ("int", "level") else float(text)
+        except ValueError:
+            what = "an integer" if opt.kind in ("int", "level") else "a number"
+            raise argparse.ArgumentTypeError(f"{opt.name} must be {what}, got {text!r}") from None
+    parse.__name__ = opt.kind
+    return parse
+
+
+def _option_help(opt):
+    """An option's help text with its default (or what "automatic" does) and unit."""
+    if opt.default is None:
+        default = f"default: {opt.auto}"
+    elif opt.kind == "bool":
+        default = "default: on" if opt.default else "default: off"
+    else:
+        unit = " degrees" if opt.unit == "degrees" else ""
+        default = f"default: {opt.default}{unit}"
+    text = opt.help.rstrip(".")
+    if opt.unit == "length":
+        text += ", in the model's length unit"
+    return f"{text} ({default})"
+
+
+def add_options(parser):
+    """One argument per option of :data:`~meshcad_vtk.core.options.OPTIONS`, with its help
+    text and choices; every default is None, so an option not given keeps FitOptions'."""
+    exclusive = {"face_array": "faces", "feature_angle": "faces",
+                 "tolerance": "net", "control_points": "net"}
+    groups = {}
+    for opt in OPTIONS.values():
+        key = exclusive.get(opt.name)
+        target = parser
+        if key is not None:
+            if key not in groups:
+                groups[key] = parser.add_mutually_exclusive_group()
+            target = groups[key]
+        kw = {"dest": opt.name, "default": None, "help": _option_help(opt)}
+        if opt.kind == "bool":
+            kw["action"] = argparse.BooleanOptionalAction
+        elif opt.kind == "choice":
+            kw["choices"] = list(opt.choices)
+        elif opt.kind == "name":
+            kw["metavar"] = "NAME"
+        else:
+            kw["type"] = _parse(opt)
+            kw["metavar"] = {"degrees": "DEG", "length": "T"}.get(opt.unit, "N")
+        target.add_argument(opt.flag, **kw)
+
+
+def given_options(args):
+    """The options given on the command line, by name."""
+    return {name: getattr(args, name) for name in OPTIONS if getattr(args, name) is not None}
 
 
 def build_parser():
@@ -63,26 +115,12 @@ def build_parser():
                    help="unit of the coordinates, declared in the STEP file (default mm)")
     r.add_argument("--schema", choices=["ap214", "ap242"], default="ap214",
                    help="STEP application protocol (default ap214)")
-    r.add_argument("--jobs", type=_positive_int, default=1,
-                   help="processes fitting faces in parallel (default 1)")
-    r.add_argument("--displacement", help="point field to apply (default: detected U/DISP/...)")
+    r.add_argument("--displacement",
+                   help="point field to apply (default: detected U/DISP/...; 'none': the "
+                        "coordinates as they are)")
     r.add_argument("--scale", type=float, default=1.0, help="displacement scale (default 1)")
     r.add_argument("--step", type=int, help="time step, 0-based; default the last")
-    g = r.add_mutually_exclusive_group()
-    g.add_argument("--face-array", help="integer cell array of face ids on the surface cells")
-    g.add_argument("--feature-angle", type=float, default=30.0,
-                   help="dihedral angle in degrees separating untagged faces (default 30)")
-    r.add_argument("--insertion", choices=["walton", "loop", "none"], default="walton")
-    r.add_argument("--normals", choices=["jet", "angle"], default="jet",
-                   help="node normals for Walton insertion (default jet)")
-    r.add_argument("--degree", type=int, default=3)
-    t = r.add_mutually_exclusive_group()
-    t.add_argument("--tolerance", type=float,
-                   help="absolute fit tolerance (default 1e-4 of each face's diagonal)")
-    t.add_argument("--control-points", type=int, help="fixed control points per direction")
-    r.add_argument("--samples", type=_positive_int, default=None,
-                   help="splits per mesh triangle edge in the sampled faces (default 4, "
-                        "fewer on faces of more than 2500 triangles)")
+    add_options(r)
     s = sub.add_parser("paraview-setup",
                        help="install meshcad for ParaView's own Python (plugin, env.sh)")
     s.add_argument("--prefix", required=True,
@@ -162,24 +200,21 @@ def main(argv=None):
                     raise InputError(f"{out}: cannot write to folder {folder}.")
         progress = _Progress()
         rec = reconstruct(args.input, displacement=args.displacement, scale=args.scale,
-                          step=args.step, face_array=args.face_array,
-                          feature_angle=args.feature_angle, insertion=args.insertion,
-                          normals=args.normals, degree=args.degree, tolerance=args.tolerance,
-                          control_points=args.control_points, jobs=args.jobs,
-                          progress=lambda f, m="": progress(0.8 * f, m))
+                          step=args.step, progress=lambda f, m="": progress(0.8 * f, m),
+                          **given_options(args))
         if ext in (".step", ".stp"):
             progress(0.85, "B-rep")
             rec.build_brep()
             progress(0.95, "STEP")
             rec.write_step(args.output, schema=args.schema, units=args.units)
         else:
-            rec.write_vtk(args.output, samples=args.samples)
+            rec.write_vtk(args.output)
         written.append(args.output)
         if args.vtk:
             if args.vtk.lower().endswith(".vtm"):
-                rec.write_vtm(args.vtk, samples=args.samples)
+                rec.write_vtm(args.vtk)
             else:
-                rec.write_vtk(args.vtk, samples=args.samples)
+                rec.write_vtk(args.vtk)
             written.append(args.vtk)
         if args.report:
             rec.write_report(args.report)

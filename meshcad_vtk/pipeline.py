@@ -1,8 +1,10 @@
 """FE result -> faces -> fitted B-spline faces -> B-rep -> STEP, with per-face figures.
 
-Built from the pieces in core/ (faces; the fits, :mod:`meshcad_vtk.core.model`), io/
-(reading and writing) and cad/ (the B-rep and STEP, loaded lazily). A face that fails is
-reported with its status and reason, and the others carry on.
+:func:`reconstruct` is the one entry point: a file, an :class:`FEMesh` or a VTK/pyvista
+dataset in, a :class:`Reconstruction` out. It is built from the pieces in core/ (faces;
+the fits, :mod:`meshcad_vtk.core.model`), io/ (reading and writing), cad/ (the B-rep and
+STEP, loaded lazily) and vtk/ (datasets, loaded lazily). A face that fails is reported
+with its status and reason, and the others carry on.
 """
 
 from __future__ import annotations
@@ -15,14 +17,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._version import __version__
-from .core.topology.faces import DEFAULT_FEATURE_ANGLE, faces_from_mesh
-# FaceResult, fit_face and face_points are re-exported: the pipeline's public names.
-from .core.model import (FaceResult, Model, check_jobs, check_options, face_points,  # noqa: F401
-                         fit_face, fit_faces, mesh_volume)
-from .errors import MeshcadError
+from .core.model import Model, fit_faces, mesh_volume
+from .core.options import FitOptions
+from .core.topology.faces import faces_from_mesh
+from .core.topology.mesh import FEMesh
+from .errors import InputError, MeshcadError
 
-__all__ = ["reconstruct", "reconstruct_mesh", "reconstruct_faces", "Reconstruction",
-           "FaceResult", "fit_face", "face_points"]
+__all__ = ["reconstruct", "Reconstruction"]
 
 
 @dataclass
@@ -34,7 +35,8 @@ class Reconstruction(Model):
     ----------
     mesh : FEMesh
     faces : list of FaceResult
-    options : dict
+        Per FE face: its surface (``.surface``), status, reason and figures.
+    options : FitOptions
     timings : dict
         Seconds per stage: read, faces, edges, insertion, fit, brep, step.
     chains : dict
@@ -53,6 +55,12 @@ class Reconstruction(Model):
         return cls(mesh=model.mesh, faces=model.faces, options=model.options,
                    timings=model.timings, chains=model.chains)
 
+    @property
+    def surfaces(self):
+        """The fitted surface of every face (:class:`BSplineSurface`, None where the face
+        failed), in face order."""
+        return [f.surface for f in self.faces]
+
     def report(self):
         """The JSON-ready report (schema in the README)."""
         ok = [f for f in self.faces if f.ok]
@@ -63,7 +71,7 @@ class Reconstruction(Model):
             "input": os.path.basename(self.mesh.source) if self.mesh.source else "",
             "displacement": self.mesh.displacement,
             "scale": self.mesh.scale,
-            "options": self.options,
+            "options": self.options.as_dict(),
             "model": {
                 **self._model(),
                 "fe_faces": len(self.faces),
@@ -137,6 +145,17 @@ class Reconstruction(Model):
             out.append((name, polydata(p, t, point_data=arrays, field_data=meta)))
         return multiblock(out)
 
+    def to_pyvista(self, *, samples=None):
+        """The fitted faces as a ``pyvista.MultiBlock``, one block per face (``face_<id>``):
+        the surface sampled with point arrays ``deviation`` and ``face_id``, and in field
+        data the B-spline and the face's mesh (the layout of the VTK ``FitFaces`` filter,
+        which :func:`meshcad_vtk.vtk.convert.model_from_blocks` reads back)."""
+        import pyvista
+
+        from .vtk.convert import fit_blocks
+
+        return pyvista.wrap(fit_blocks(self, samples=samples))
+
     def to_cadquery(self):
         """The B-rep as a cadquery shape (``cadquery.Shape.cast``), for users who carry on
         in cadquery; builds the B-rep first if needed. Needs cadquery installed (outside
@@ -182,73 +201,71 @@ def _json_default(o):
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
-def reconstruct_mesh(mesh, *, face_array=None, feature_angle=DEFAULT_FEATURE_ANGLE,
-                     insertion="walton", level="centroid", normals="jet", degree=3,
-                     tolerance=None, control_points=None, progress=None, timings=None, jobs=1,
-                     constrain_edges=True):
-    """Faces and fitted surfaces of an :class:`FEMesh` (see :func:`reconstruct`)."""
-    check_jobs(jobs)
-    check_options(insertion, normals, degree, tolerance, control_points)
-    timings = {} if timings is None else timings
-    t0 = time.perf_counter()
-    faces = faces_from_mesh(mesh, face_array=face_array, feature_angle=feature_angle)
-    timings["faces"] = time.perf_counter() - t0
-    return reconstruct_faces(faces, mesh, insertion=insertion, level=level, normals=normals,
-                             degree=degree, tolerance=tolerance, control_points=control_points,
-                             progress=progress, timings=timings, jobs=jobs,
-                             constrain_edges=constrain_edges,
-                             options={"face_array": face_array, "feature_angle": feature_angle})
+def _mesh_of(source, displacement, scale, step):
+    """The FEMesh of a path, an FEMesh, or a VTK/pyvista dataset."""
+    if isinstance(source, (str, os.PathLike)):
+        from .io import read_fe
+
+        return read_fe(source, displacement=displacement, scale=scale, step=step)
+    if step is not None:
+        raise InputError("step applies to a file; a mesh in memory is one state.")
+    if isinstance(source, FEMesh):
+        if displacement is not None or scale != 1.0:
+            raise InputError("displacement and scale apply to a file or a dataset; an FEMesh "
+                             "is already deformed.")
+        return source
+    from .vtk import convert
+
+    if convert.is_dataset(source):
+        return convert.fe_mesh(source, displacement=displacement, scale=scale)
+    raise InputError(f"source must be a file name, an FEMesh or a pyvista/VTK dataset, got "
+                     f"{type(source).__name__}.")
 
 
-def reconstruct_faces(faces, mesh, **options):
-    """:func:`meshcad_vtk.core.model.fit_faces`, as a :class:`Reconstruction`."""
-    return Reconstruction.of(fit_faces(faces, mesh, **options))
-
-
-def reconstruct(path, *, displacement=None, scale=1.0, step=None, face_array=None,
-                feature_angle=DEFAULT_FEATURE_ANGLE, insertion="walton", level="centroid",
-                normals="jet", degree=3, tolerance=None, control_points=None, progress=None,
-                jobs=1):
-    """Read an FE result and fit a B-spline surface to every CAD face of its boundary.
+def reconstruct(source, options=None, *, displacement=None, scale=1.0, step=None,
+                progress=None, **overrides):
+    """Find the CAD faces of an FE result and fit a B-spline surface to every one.
 
     Parameters
     ----------
-    path : str or path-like
-        FE result (.vtu, .vtk, .msh, .inp, .med, .xdmf).
-    displacement, scale, step
-        Passed to :func:`meshcad_vtk.read_fe`.
-    face_array : str, optional
-        Integer cell array carrying face ids on the surface cells; default: detected gmsh
-        tags or cell sets, else feature angle.
-    feature_angle : float
-        Dihedral angle (degrees) that separates faces without tags. Default 30.
-    insertion : {"walton", "loop", "none"}
-    level : "centroid" or int
-        Walton insertion level.
-    normals : {"jet", "angle"}
-        Node normals for Walton: a local cubic-jet fit (default) or the paper's
-        angle-weighted mean (eq. 5-6).
-    degree : int
-    tolerance : float, optional
-        Absolute fit tolerance; default 1e-4 of each face's bounding-box diagonal.
-    control_points : int, optional
-        A fixed net instead of growth to the tolerance.
+    source : str, path-like, FEMesh, or a VTK / pyvista dataset
+        An FE result file (.vtu, .vtk, .msh, .inp, .med, .xdmf, .frd, Exodus), read by
+        :func:`meshcad_vtk.read_fe`; a mesh already read; or a dataset, whose cell
+        arrays and ``cell_set:NAME`` arrays carry the tags.
+    options : FitOptions or dict, optional
+        The job's options (:data:`meshcad_vtk.core.options.OPTIONS` lists them, with
+        their defaults and ranges).
+    displacement : str, optional
+        The point field to add to the coordinates; default None detects one
+        (:func:`meshcad_vtk.read_fe`); ``"none"``: the coordinates as they are.
+    scale : float
+        Factor on the displacement.
+    step : int, optional
+        Time step of a file, 0-based; default the last.
     progress : callable(fraction, message), optional
-    jobs : int
-        Processes fitting faces in parallel (spawned). The geometry does not depend on it.
+    **overrides
+        Options by name, over ``options``: ``reconstruct(path, tolerance=0.01)``.
 
     Returns
     -------
     Reconstruction
-    """
-    from .io import read_fe
+        ``.faces``, ``.surfaces``, ``.report()``, ``.build_brep()``, ``.write_step()``,
+        ``.write_vtm()``, ``.to_pyvista()``.
 
+    Raises
+    ------
+    InputError
+        A bad option (before anything is read), or a bad source.
+    MeshReadError, FieldError, MeshTopologyError
+        From reading the file.
+    """
     t0 = time.perf_counter()
     # Options first, so a typo fails before a long read.
-    check_options(insertion, normals, degree, tolerance, control_points)
-    mesh = read_fe(path, displacement=displacement, scale=scale, step=step)
+    opts = FitOptions.of(options, **overrides)
+    mesh = _mesh_of(source, displacement, scale, step)
     timings = {"read": time.perf_counter() - t0}
-    return reconstruct_mesh(mesh, face_array=face_array, feature_angle=feature_angle,
-                            insertion=insertion, level=level, normals=normals, degree=degree,
-                            tolerance=tolerance, control_points=control_points,
-                            progress=progress, timings=timings, jobs=jobs)
+    t1 = time.perf_counter()
+    faces = faces_from_mesh(mesh, face_array=opts.face_array, feature_angle=opts.feature_angle,
+                            curvature_split=opts.curvature_split)
+    timings["faces"] = time.perf_counter() - t1
+    return Reconstruction.of(fit_faces(faces, mesh, opts, progress=progress, timings=timings))

@@ -20,6 +20,9 @@ from paraview.util.vtkAlgorithm import smdomain, smhint, smproperty, smproxy
 from meshcad_vtk._version import __version__
 from meshcad_vtk.vtk import filters as _filters
 
+#: Every option's default, range and help, as the library states them.
+_OPT = _filters.OPTIONS
+
 paraview_plugin_name = "meshcad"
 paraview_plugin_version = __version__
 
@@ -37,10 +40,6 @@ _CATEGORY = '<ShowInMenu category="meshcad"/>'
 def _auto(value):
     """The panel's value as the filter wants it: (auto) and empty become ""."""
     return "" if value in (None, AUTO) else value
-
-
-#: The "no array" entry of the displacement list.
-NONE = "(none)"
 
 
 def _text(value):
@@ -68,9 +67,44 @@ def _string_list(*values):
     return smdomain.xml(f'<StringListDomain name="list">{strings}</StringListDomain>')
 
 
-_INSERTION_DOC = ("Points inserted on each mesh triangle before the fit: walton (Walton's "
-                  "method, on the curved surface the node normals describe), loop (Loop "
-                  "subdivision) or none (the mesh nodes alone).")
+def _help(name):
+    """An option's tooltip: its help, and what 0 (or "") means where it means "automatic"."""
+    o = _OPT[name]
+    text = o.help
+    if o.kind == "level":
+        text += " 0: centroid."
+    elif o.vtk_auto is not None:
+        text += f" {o.vtk_auto!r}: automatic ({o.auto})." if o.kind == "name" else \
+            f" 0: automatic ({o.auto})."
+    return _doc(text)
+
+
+def _choices(name):
+    return _string_list(*_OPT[name].choices)
+
+
+def _int_range(name):
+    """IntRangeDomain from the option's range, with 0 allowed where it means automatic."""
+    o = _OPT[name]
+    lo = 0 if o.vtk_auto is not None else int(o.lo)
+    return smdomain.intrange(min=lo, max=int(o.hi)) if o.hi is not None else smdomain.intrange(min=lo)
+
+
+def _double_range(name):
+    o = _OPT[name]
+    lo = 0.0 if o.lo is None else float(o.lo)
+    return smdomain.doublerange(min=lo, max=float(o.hi)) if o.hi is not None else \
+        smdomain.doublerange(min=lo)
+
+
+def _default(name):
+    """The panel's default: the option's, in its VTK form (0 or "" for automatic)."""
+    o = _OPT[name]
+    if o.kind == "bool":
+        return int(o.default)
+    if o.kind == "level" or o.default is None:
+        return o.vtk_auto
+    return o.default
 
 
 @smproxy.reader(name="MeshcadFEReader", label="Meshcad FE Reader",
@@ -127,17 +161,17 @@ class MeshcadFEReader(_filters.FEReader):
 @smdomain.xml('<InputArrayDomain name="vector_point_arrays" attribute_type="point" '
               'number_of_components="3" optional="1"/>')
 class MeshcadBoundaryFaces(_filters.BoundaryFaces):
-    @smproperty.stringvector(name="Displacement", default_values=NONE)
+    @smproperty.stringvector(name="Displacement", default_values=AUTO)
     @smdomain.xml(f'<ArrayListDomain name="array_list" attribute_type="Vectors" '
-                  f'input_domain_name="vector_point_arrays" none_string="{NONE}">'
+                  f'input_domain_name="vector_point_arrays" none_string="{AUTO}">'
                   f'<RequiredProperties><Property name="Input" function="Input"/>'
                   f'</RequiredProperties></ArrayListDomain>')
     @_doc("Displacement field of the input (a 3-component point array) to add to the "
-          "points, times Scale: for results opened with ParaView's own readers. (none): "
-          "the points as they are (the meshcad reader's output is already deformed).")
+          "points, times Scale, for results opened with ParaView's own readers. (auto): a "
+          "field named U, DISP, displacement, ... when the input has one, unless the input "
+          "is already deformed (the meshcad reader's output is).")
     def SetDisplacement(self, name):
-        name = _text(name)
-        return super().SetDisplacement("" if name == NONE else name)
+        return super().SetDisplacement(_auto(_text(name)))
 
     @smproperty.doublevector(name="Scale", default_values=1.0)
     @smdomain.doublerange(min=0.0)
@@ -155,17 +189,15 @@ class MeshcadBoundaryFaces(_filters.BoundaryFaces):
     def SetFaceArray(self, name):
         return super().SetFaceArray(_auto(name))
 
-    @smproperty.doublevector(name="FeatureAngle", default_values=30.0)
-    @smdomain.doublerange(min=0.0, max=180.0)
-    @_doc("Dihedral angle in degrees (between 0 and 180) between triangles that "
-          "separates two untagged faces.")
+    @smproperty.doublevector(name="FeatureAngle", default_values=_default("feature_angle"))
+    @_double_range("feature_angle")
+    @_help("feature_angle")
     def SetFeatureAngle(self, angle):
         return super().SetFeatureAngle(angle)
 
-    @smproperty.intvector(name="CurvatureSplit", default_values=1)
+    @smproperty.intvector(name="CurvatureSplit", default_values=_default("curvature_split"))
     @smdomain.xml('<BooleanDomain name="bool"/>')
-    @_doc("Also split untagged faces where the principal curvatures jump (a fillet "
-          "beside a plane meets it without a dihedral angle).")
+    @_help("curvature_split")
     def SetCurvatureSplit(self, split):
         return super().SetCurvatureSplit(bool(split))
 
@@ -178,11 +210,25 @@ class MeshcadBoundaryFaces(_filters.BoundaryFaces):
 @smproperty.input(name="Input", port_index=0)
 @smdomain.datatype(dataTypes=["vtkPolyData"], composite_data_supported=False)
 class MeshcadWaltonRefine(_filters.WaltonRefine):
-    @smproperty.stringvector(name="Insertion", default_values="walton")
-    @_string_list("walton", "loop", "none")
-    @_doc(_INSERTION_DOC)
+    @smproperty.stringvector(name="Insertion", default_values=_default("insertion"))
+    @_choices("insertion")
+    @_help("insertion")
     def SetInsertion(self, method):
         return super().SetInsertion(method)
+
+    @smproperty.intvector(name="Level", default_values=_default("level"),
+                          panel_visibility="advanced")
+    @_int_range("level")
+    @_help("level")
+    def SetLevel(self, level):
+        return super().SetLevel(level)
+
+    @smproperty.stringvector(name="Normals", default_values=_default("normals"),
+                             panel_visibility="advanced")
+    @_choices("normals")
+    @_help("normals")
+    def SetNormals(self, normals):
+        return super().SetNormals(normals)
 
 
 @smproxy.filter(name="MeshcadFitFaces", label="Meshcad Fit Faces")
@@ -195,41 +241,61 @@ class MeshcadWaltonRefine(_filters.WaltonRefine):
 @smproperty.input(name="Input", port_index=0)
 @smdomain.datatype(dataTypes=["vtkPolyData"], composite_data_supported=False)
 class MeshcadFitFaces(_filters.FitFaces):
-    @smproperty.stringvector(name="Insertion", default_values="walton")
-    @_string_list("walton", "loop", "none")
-    @_doc(_INSERTION_DOC)
+    @smproperty.stringvector(name="Insertion", default_values=_default("insertion"))
+    @_choices("insertion")
+    @_help("insertion")
     def SetInsertion(self, method):
         return super().SetInsertion(method)
 
-    @smproperty.intvector(name="Degree", default_values=3)
-    @smdomain.intrange(min=1, max=5)
-    @_doc("Polynomial degree of the surfaces in u and v.")
+    @smproperty.intvector(name="Level", default_values=_default("level"),
+                          panel_visibility="advanced")
+    @_int_range("level")
+    @_help("level")
+    def SetLevel(self, level):
+        return super().SetLevel(level)
+
+    @smproperty.stringvector(name="Normals", default_values=_default("normals"),
+                             panel_visibility="advanced")
+    @_choices("normals")
+    @_help("normals")
+    def SetNormals(self, normals):
+        return super().SetNormals(normals)
+
+    @smproperty.intvector(name="Degree", default_values=_default("degree"))
+    @_int_range("degree")
+    @_help("degree")
     def SetDegree(self, degree):
         return super().SetDegree(degree)
 
-    @smproperty.doublevector(name="Tolerance", default_values=0.0)
-    @smdomain.doublerange(min=0.0)
-    @_doc("Absolute fit tolerance the control net grows to. 0: 1e-4 of each face's "
-          "bounding-box diagonal.")
+    @smproperty.doublevector(name="Tolerance", default_values=_default("tolerance"))
+    @_double_range("tolerance")
+    @_help("tolerance")
     def SetTolerance(self, tolerance):
         return super().SetTolerance(tolerance)
 
-    @smproperty.intvector(name="ControlPoints", default_values=0)
-    @smdomain.intrange(min=0, max=256)
-    @_doc("Fixed control points per direction instead of growth to the tolerance. 0: grow.")
+    @smproperty.intvector(name="ControlPoints", default_values=_default("control_points"))
+    @_int_range("control_points")
+    @_help("control_points")
     def SetControlPoints(self, count):
         return super().SetControlPoints(count)
 
-    @smproperty.intvector(name="Resolution", default_values=0)
-    @smdomain.intrange(min=0, max=64)
-    @_doc("Samples per mesh triangle edge when the fitted surfaces are sampled for "
-          "display. 0: by face density (4, fewer on faces of more than 2500 triangles).")
-    def SetResolution(self, resolution):
-        return super().SetResolution(resolution)
+    @smproperty.doublevector(name="Smoothing", default_values=_default("smoothing"),
+                             panel_visibility="advanced")
+    @_double_range("smoothing")
+    @_help("smoothing")
+    def SetSmoothing(self, weight):
+        return super().SetSmoothing(weight)
 
-    @smproperty.intvector(name="Jobs", default_values=1, panel_visibility="advanced")
-    @smdomain.intrange(min=1, max=64)
-    @_doc("Processes fitting faces in parallel (the geometry does not depend on it).")
+    @smproperty.intvector(name="Samples", default_values=_default("samples"))
+    @_int_range("samples")
+    @_help("samples")
+    def SetSamples(self, samples):
+        return super().SetSamples(samples)
+
+    @smproperty.intvector(name="Jobs", default_values=_default("jobs"),
+                          panel_visibility="advanced")
+    @_int_range("jobs")
+    @_help("jobs")
     def SetJobs(self, jobs):
         return super().SetJobs(jobs)
 

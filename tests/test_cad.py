@@ -80,7 +80,7 @@ def test_step_round_trip_keeps_every_face(tmp_path, schema):
     rng = np.random.default_rng(2)
     pts = rng.random((300, 3))
     pts[:, 2] = 0.2 * pts[:, 0] * pts[:, 1]
-    faces = untrimmed([fit_surface(pts, size=5), periodic_surface()])
+    faces = untrimmed([fit_surface(pts, control_points=5), periodic_surface()])
     path = tmp_path / "faces.step"
     assert write_step(faces, path, schema=schema, source="part.vtu")["faces"] == 2
     text = path.read_text(errors="replace")

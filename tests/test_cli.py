@@ -144,9 +144,16 @@ def test_unwritable_outputs_exit_2(box_vtu, tmp_path, capsys):
     assert code == 2 and "cannot write" in err and "plain_file" in err
 
 
-def test_argparse_rejects_bad_samples(box_vtu, tmp_path):
+def test_an_option_out_of_range_is_one_line_and_exit_2(box_vtu, tmp_path, capsys):
+    # The range is the options object's (one text for the API and the command line).
+    code, _, err = run(["reconstruct", box_vtu, "-o", tmp_path / "o.vtu", "--samples", "0"],
+                       capsys)
+    assert code == 2 and err.strip() == ("meshcad: error: samples must be an integer from 1 "
+                                         "to 64, got 0.")
+    assert not (tmp_path / "o.vtu").exists()
+    # Text that is not a number at all is argparse's.
     with pytest.raises(SystemExit) as exc:
-        main(["reconstruct", str(box_vtu), "-o", str(tmp_path / "o.vtu"), "--samples", "0"])
+        main(["reconstruct", str(box_vtu), "-o", str(tmp_path / "o.vtu"), "--samples", "x"])
     assert exc.value.code == 2
 
 

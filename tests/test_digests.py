@@ -47,6 +47,9 @@ CASES = [
 _VOLATILE = ("timings", "seconds")
 #: Option keys renamed since the digests were taken: old -> new.
 RENAMED_OPTIONS: dict = {}
+#: Option keys the report gained since the digests were taken (the report now lists every
+#: option of FitOptions), with the value each of these runs has.
+ADDED_OPTIONS = {"curvature_split": True, "smoothing": 1e-4, "samples": None, "jobs": 1}
 
 
 def step_data_digest(path):
@@ -66,7 +69,9 @@ def normalised_report(report):
         return obj
 
     rep = strip(report)
-    rep["options"] = {RENAMED_OPTIONS.get(k, k): v for k, v in rep.get("options", {}).items()}
+    options = {RENAMED_OPTIONS.get(k, k): v for k, v in rep.get("options", {}).items()}
+    rep["options"] = {k: v for k, v in options.items() if k not in ADDED_OPTIONS}
+    rep["added_options"] = {k: options[k] for k in ADDED_OPTIONS if k in options}
     return rep
 
 
@@ -93,6 +98,9 @@ def test_sample_matches_its_digest(name, extra, tmp_path, capsys):
     capsys.readouterr()
     assert code == stored["exit"]
     # The report first: where it differs, it says what changed.
+    added = rep.pop("added_options")
+    assert added == ADDED_OPTIONS
+    stored["report"].pop("added_options", None)
     assert rep == stored["report"]
     assert digest == stored["step_data_sha256"]
 
@@ -107,6 +115,7 @@ def _update():
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 code, digest, rep = run_case(name, extra, tmp)
+            rep.pop("added_options")
             out[name] = {"exit": code, "step_data_sha256": digest, "report": rep}
             print(f"{name}: exit {code}, {digest[:12]}", file=sys.stderr)
     DIGESTS.parent.mkdir(exist_ok=True)

@@ -125,8 +125,8 @@ def test_fit_is_scale_free():
     rng = np.random.default_rng(3)
     st = rng.random((600, 2))
     pts = wave(st[:, 0], st[:, 1])
-    a = fit_surface(pts, size=8)
-    b = fit_surface(pts * 1000.0, size=8)
+    a = fit_surface(pts, control_points=8)
+    b = fit_surface(pts * 1000.0, control_points=8)
     np.testing.assert_allclose(b.control_points, 1000.0 * a.control_points, rtol=0, atol=1e-6)
 
 
@@ -134,7 +134,7 @@ def test_fixed_size_is_respected_and_reports_a_missed_tolerance():
     rng = np.random.default_rng(4)
     st = rng.random((800, 2))
     pts = wave(st[:, 0], st[:, 1])
-    s = fit_surface(pts, size=(4, 5), degree=3)
+    s = fit_surface(pts, control_points=(4, 5), degree=3)
     assert s.control_points.shape == (4, 5, 3)
     rep = s.fit_report
     assert rep.control_net == (4, 5)
@@ -171,7 +171,7 @@ def test_fit_error_converges_at_the_spline_order():
     pts = wave(st[:, 0], st[:, 1])
     ex = exact_samples(wave, n=60)
     sizes = np.array([5, 6, 8, 10, 13])
-    d = [dev(fit_surface(pts, size=int(n), lm_iterations=0), ex) for n in sizes]
+    d = [dev(fit_surface(pts, control_points=int(n), lm_iterations=0), ex) for n in sizes]
     h = 1.0 / (sizes - 3)
     rms_slope = np.polyfit(np.log(h), np.log([np.sqrt(np.mean(x ** 2)) for x in d]), 1)[0]
     max_slope = np.polyfit(np.log(h), np.log([x.max() for x in d]), 1)[0]
@@ -184,8 +184,8 @@ def test_levenberg_marquardt_lowers_the_orthogonal_error():
     st = rng.random((2000, 2))
     pts = wave(st[:, 0], st[:, 1])
     ex = exact_samples(wave)
-    lsq = fit_surface(pts, size=6, lm_iterations=0)
-    lm = fit_surface(pts, size=6)
+    lsq = fit_surface(pts, control_points=6, lm_iterations=0)
+    lm = fit_surface(pts, control_points=6)
     assert lm.fit_report.rms < 0.7 * lsq.fit_report.rms
     rms = lambda s: np.sqrt(np.mean(dev(s, ex) ** 2))
     assert rms(lm) < 0.7 * rms(lsq)
@@ -195,11 +195,11 @@ def test_levenberg_marquardt_lowers_the_orthogonal_error():
     ({"degree": 0}, "degree"),
     ({"degree": 3.5}, "degree"),
     ({"degree": "3"}, "degree"),
-    ({"size": (8, 8, 8)}, "size"),
-    ({"size": "8"}, "size"),
+    ({"control_points": (8, 8, 8)}, "control_points"),
+    ({"control_points": "8"}, "control_points"),
     ({"tolerance": "a"}, "tolerance"),
     ({"tolerance": [1e-3]}, "tolerance"),
-    ({"size": 2}, "too small"),
+    ({"control_points": 2}, "too small"),
     ({"tolerance": -1.0}, "tolerance"),
     ({"tolerance": float("nan")}, "tolerance"),
     ({"triangles": np.array([[0, 1, 99]])}, "index points 0..49"),
@@ -208,6 +208,16 @@ def test_bad_options_raise_input_errors(kwargs, match):
     pts = np.random.default_rng(0).random((50, 3))
     with pytest.raises(InputError, match=match):
         fit_surface(pts, **kwargs)
+
+
+def test_size_is_the_old_name_of_control_points():
+    pts = np.random.default_rng(1).random((80, 3)) * [1.0, 1.0, 0.1]
+    with pytest.warns(DeprecationWarning, match="control_points"):
+        old = fit_surface(pts, size=5)
+    new = fit_surface(pts, control_points=5)
+    np.testing.assert_array_equal(old.control_points, new.control_points)
+    with pytest.raises(InputError, match="not both"), pytest.warns(DeprecationWarning):
+        fit_surface(pts, size=5, control_points=5)
 
 
 def test_bad_points_raise_input_errors():
@@ -236,7 +246,7 @@ def test_degenerate_point_sets_fall_back_without_crashing():
 def test_project_validates_and_accepts_empty_input():
     rng = np.random.default_rng(0)
     pts = wave(*rng.random((2, 300)))
-    s = fit_surface(pts, size=6)
+    s = fit_surface(pts, control_points=6)
     u, v, c = s.project(np.zeros((0, 3)))
     assert u.shape == (0,) and c.shape == (0, 3)
     with pytest.raises(InputError, match="NaN"):

@@ -357,20 +357,21 @@ def test_panel_xml_filters(probe):
     assert bf["FaceArray"]["domains"]["ArrayListDomain"]["none_string"] == "(auto)"
     # The displacement is picked from the input's 3-component point arrays.
     dom = bf["Displacement"]["domains"]["ArrayListDomain"]
-    assert dom["input_domain_name"] == "vector_point_arrays" and dom["none_string"] == "(none)"
-    assert probe["displacement_array_list"][0] == "(none)" and "U" in probe["displacement_array_list"]
+    assert dom["input_domain_name"] == "vector_point_arrays" and dom["none_string"] == "(auto)"
+    assert probe["displacement_array_list"][0] == "(auto)" and "U" in probe["displacement_array_list"]
     assert bf["Scale"]["domains"]["DoubleRangeDomain"]["min"] == "0.0"
     assert "BooleanDomain" in bf["CurvatureSplit"]["domains"]
     assert probe["face_array_list"][0] == "(auto)"
     assert probe["defaults"]["MeshcadBoundaryFaces"] == {
-        "Displacement": "(none)", "Scale": 1.0, "FaceArray": "(auto)", "FeatureAngle": 30.0,
+        "Displacement": "(auto)", "Scale": 1.0, "FaceArray": "(auto)", "FeatureAngle": 30.0,
         "CurvatureSplit": 1}
     for name in ("MeshcadWaltonRefine", "MeshcadFitFaces"):
         assert px[name]["properties"]["Insertion"]["strings"] == ["walton", "loop", "none"]
-    assert probe["defaults"]["MeshcadWaltonRefine"] == {"Insertion": "walton"}
+    assert probe["defaults"]["MeshcadWaltonRefine"] == {"Insertion": "walton", "Level": 0,
+                                                      "Normals": "jet"}
     assert probe["defaults"]["MeshcadFitFaces"] == {
         "Insertion": "walton", "Degree": 3, "Tolerance": 0.0, "ControlPoints": 0,
-        "Resolution": 0, "Jobs": 1}
+        "Level": 0, "Normals": "jet", "Smoothing": 0.0001, "Samples": 0, "Jobs": 1}
     ff = px["MeshcadFitFaces"]["properties"]
     assert ff["Degree"]["domains"]["IntRangeDomain"] == {"name": "range", "min": "1", "max": "5"}
 

@@ -40,7 +40,7 @@ def build(path, *, resolution=3, **fit):
     faces = BoundaryFaces()
     faces.SetInputConnection(reader.GetOutputPort())
     fitter = FitFaces()
-    fitter.SetResolution(resolution)
+    fitter.SetSamples(resolution)
     for k, v in fit.items():
         getattr(fitter, f"Set{k}")(v)
     fitter.SetInputConnection(faces.GetOutputPort())
@@ -130,12 +130,12 @@ def test_boundary_faces_output(run):
 
 
 def test_blocks_rebuild_the_same_brep(run, tmp_path):
-    """fit_blocks -> reconstruction_from_blocks: the same faces, surfaces and B-rep."""
+    """fit_blocks -> model_from_blocks: the same faces, surfaces and B-rep."""
     rec = reconstruct(run["path"])
     from meshcad_vtk.core.model import Model
     from meshcad_vtk.pipeline import Reconstruction
 
-    model = convert.reconstruction_from_blocks(convert.fit_blocks(rec, samples=2))
+    model = convert.model_from_blocks(convert.fit_blocks(rec, samples=2))
     assert type(model) is Model  # the vtk layer stays below the pipeline
     back = Reconstruction.of(model)
     assert [f.id for f in back.faces] == [f.id for f in rec.faces]
@@ -167,7 +167,7 @@ def test_blocks_rebuild_the_same_brep(run, tmp_path):
 def test_pieces_split_the_faces_and_merge_to_the_serial_result(run, tmp_path):
     """Under MPI each piece fits every n-th face; the merged blocks write the same STEP."""
     fitter = FitFaces()
-    fitter.SetResolution(2)
+    fitter.SetSamples(2)
     fitter.SetInputConnection(run["faces"].GetOutputPort())
     parts = []
     for piece in range(2):
@@ -183,14 +183,14 @@ def test_pieces_split_the_faces_and_merge_to_the_serial_result(run, tmp_path):
             parts[0].SetBlock(i, parts[1].GetBlock(i))
     from meshcad_vtk.cad.model import build_brep, write_step
 
-    merged = convert.reconstruction_from_blocks(parts[0])
+    merged = convert.model_from_blocks(parts[0])
     for a, b in zip(merged.faces, run["rec"].faces):
         assert a.deviation.max_dist == pytest.approx(b.deviation.max_dist, rel=1e-12)
     assert write_step(merged, build_brep(merged), tmp_path / "m.step")["faces"] == n
 
 
 def test_walton_refine_flags_the_inserted_points(run):
-    from meshcad_vtk.pipeline import face_points
+    from meshcad_vtk.core.model import face_points
 
     refine = WaltonRefine()
     refine.SetInputConnection(run["faces"].GetOutputPort())
@@ -292,7 +292,7 @@ SETTERS = [
     (FitFaces, "Degree", 3, 2, [0, 6, 2.0, True]),
     (FitFaces, "Tolerance", 0.0, 0.01, [-1e-3, float("nan"), "0.1"]),
     (FitFaces, "ControlPoints", 0, 8, [1, 257, -3, 4.5]),
-    (FitFaces, "Resolution", 0, 4, [-1, 1.5, 65]),
+    (FitFaces, "Samples", 0, 4, [-1, 1.5, 65]),
     (FitFaces, "Jobs", 1, 2, [0, -2, 1.0]),
     (STEPWriter, "FileName", "", "out.stp", ["out.vtu", 5]),
     (STEPWriter, "Schema", "ap214", "ap242", ["AP214", "ap203"]),
@@ -338,7 +338,7 @@ def test_a_failing_face_is_a_vtk_error_naming_it(monkeypatch, vtk_messages, tmp_
     writer.SetInputConnection(fitter.GetOutputPort())
     writer.SetFileName(str(tmp_path / "part.step"))
     assert writer.Write() == 1  # the other faces are written
-    failed = [fr for fr in fitter.reconstruction.faces if fr.status == "failed"]
+    failed = [fr for fr in fitter.model.faces if fr.status == "failed"]
     assert len(failed) == 1
     errors = [e for e in vtk_messages.errors if "fit failed" in e]
     assert len(errors) == 1
@@ -349,7 +349,7 @@ def test_a_failing_face_is_a_vtk_error_naming_it(monkeypatch, vtk_messages, tmp_
     name, block, meta = d[failed[0].id]
     assert block.GetNumberOfPoints() == 0 and meta["status"] == "failed"
     assert "synthetic failure" in meta["reason"] and "control_points" not in meta
-    assert count(read_step(tmp_path / "part.step"), "FACE") == len(fitter.reconstruction.faces) - 1
+    assert count(read_step(tmp_path / "part.step"), "FACE") == len(fitter.model.faces) - 1
 
 
 @pytest.mark.vtk_errors
@@ -383,7 +383,7 @@ def test_writer_without_a_file_name(vtk_messages, run):
 
 def test_progress_events(run):
     fitter = FitFaces()
-    fitter.SetResolution(1)
+    fitter.SetSamples(1)
     fitter.SetInputConnection(run["faces"].GetOutputPort())
     seen = []
     fitter.AddObserver(vtkCommand.ProgressEvent, lambda obj, event: seen.append(obj.GetProgress()))
@@ -401,7 +401,7 @@ def test_filters_load_no_occt_and_the_package_no_vtk():
         "from meshcad_vtk.vtk.filters import FEReader, BoundaryFaces, FitFaces, STEPWriter\n"
         f"r = FEReader(); r.SetFileName({FRD!r})\n"
         "b = BoundaryFaces(); b.SetInputConnection(r.GetOutputPort())\n"
-        "f = FitFaces(); f.SetResolution(1); f.SetInputConnection(b.GetOutputPort()); f.Update()\n"
+        "f = FitFaces(); f.SetSamples(1); f.SetInputConnection(b.GetOutputPort()); f.Update()\n"
         "w = STEPWriter(); w.SetFileName('x.step')\n"
         "assert f.GetOutputDataObject(0).GetNumberOfBlocks() == 7\n"
         "assert not any(m == 'OCP' or m.startswith('OCP.') for m in sys.modules), 'OCP loaded'\n"
@@ -412,24 +412,26 @@ def test_filters_load_no_occt_and_the_package_no_vtk():
 
 # ---------------------------------------------------------------- notebooks
 
-def test_notebook_reconstruct_from_a_file_a_mesh_and_a_dataset(run):
+def test_reconstruct_from_a_file_a_mesh_and_a_dataset_to_pyvista(run):
     pyvista = pytest.importorskip("pyvista")
+    from meshcad_vtk import reconstruct
     from meshcad_vtk.io import read_fe
-    from meshcad_vtk.vtk import reconstruct as nb_reconstruct
 
     rec = run["rec"]
     want = [fr.deviation.mrms for fr in rec.faces]
-    from_file = nb_reconstruct(run["path"], samples=1)
+    from_file = reconstruct(run["path"], samples=1).to_pyvista()
     assert isinstance(from_file, pyvista.MultiBlock) and len(from_file) == len(rec.faces)
     assert from_file.keys() == [f"face_{fr.id}" for fr in rec.faces]
     mesh = read_fe(run["path"])
+    # A grid of meshcad's own (deformed, and marked so): taken as shown, not deformed again.
     grid = pyvista.wrap(convert.unstructured_grid(mesh))
-    for mb in (nb_reconstruct(mesh, samples=1), nb_reconstruct(grid, samples=1), from_file):
+    for mb in (reconstruct(mesh, samples=1).to_pyvista(),
+               reconstruct(grid, samples=1).to_pyvista(), from_file):
         got = [convert.field_dict(mb[i])["mrms"][0] for i in range(len(mb))]
         np.testing.assert_allclose(got, want, rtol=1e-12, atol=0)
         assert "deviation" in mb[0].point_data
     with pytest.raises(InputError, match="file name, an FEMesh or a pyvista"):
-        nb_reconstruct(42)
+        reconstruct(42)
 
 
 def test_boundary_faces_applies_a_displacement_array(tmp_path):
@@ -462,3 +464,16 @@ def test_boundary_faces_applies_a_displacement_array(tmp_path):
     np.testing.assert_array_equal(fa, fb)
     with pytest.raises(InputError, match="Scale"):
         bf.SetScale(0.0)
+    # Not set: detected on ParaView's undeformed input (U), never again on the reader's.
+    auto = BoundaryFaces()
+    auto.SetInputConnection(plain.GetOutputPort())
+    auto.SetScale(2.0)
+    auto.Update()
+    c = vtk_to_numpy(auto.GetOutputDataObject(0).GetPoints().GetData())
+    np.testing.assert_allclose(c, b, rtol=0, atol=1e-9)
+    assert ref.GetDisplacement() == ""  # the reader's output was taken as shown
+    # "none": the points as they are.
+    bf.SetDisplacement("none")
+    bf.Update()
+    d = vtk_to_numpy(bf.GetOutputDataObject(0).GetPoints().GetData())
+    assert np.abs(d - b).max() > 1e-3

@@ -9,19 +9,18 @@ from __future__ import annotations
 
 import os
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InputError, MeshcadError
+from ..errors import MeshcadError, MeshcadWarning
 from .fitting.fit import fit_surface
-from .topology.geometry import unwrap_periodic
 from .fitting.metrics import deviation, lattice
+from .insertion.walton import insert_points
+from .options import OPTIONS, FitOptions
+from .topology.geometry import unwrap_periodic
 from .topology.normals import quadric_normals
-from .insertion.walton import INSERT_METHODS, insert_points
-
-#: Normal estimates for Walton insertion.
-NORMALS = ("jet", "angle")
 
 
 @dataclass
@@ -98,7 +97,8 @@ class Model:
     mesh : FEMesh
         The model (its ``diagonal``, ``source``, ``displacement`` and ``scale`` are used).
     faces : list of FaceResult
-    options : dict
+    options : FitOptions
+        The options the faces were fitted with.
     timings : dict
         Seconds per stage.
     chains : dict or None
@@ -108,7 +108,7 @@ class Model:
 
     mesh: object
     faces: list
-    options: dict
+    options: FitOptions
     timings: dict = field(default_factory=dict)
     chains: dict = None
 
@@ -151,8 +151,7 @@ class Model:
         """
         from .topology.geometry import TriangleMesh
 
-        if samples is not None and (not isinstance(samples, (int, np.integer)) or samples < 1):
-            raise InputError(f"samples must be a positive integer, got {samples!r}.")
+        samples = OPTIONS["samples"].check(samples if samples is not None else self.options.samples)
         pts, tris, dev, fid = [], [], [], []
         base = 0
         for fr in self.faces:
@@ -223,28 +222,14 @@ def _lattice_triangles(n):
     return np.array(tris, dtype=np.int64)
 
 
-def check_options(insertion, normals, degree, tolerance, control_points):
-    if insertion not in INSERT_METHODS:
-        raise InputError(f"insertion={insertion!r} is unknown; choose one of {', '.join(INSERT_METHODS)}.")
-    if normals not in NORMALS:
-        raise InputError(f"normals={normals!r} is unknown; choose one of {', '.join(NORMALS)}.")
-    if not isinstance(degree, (int, np.integer)) or not 1 <= int(degree) <= 5:
-        raise InputError(f"degree must be an integer from 1 to 5, got {degree!r}.")
-    if tolerance is not None and control_points is not None:
-        raise InputError("Give either a tolerance or a fixed number of control points, not both.")
-    if tolerance is not None:
-        t = float(tolerance)
-        if not np.isfinite(t) or t <= 0:
-            raise InputError(f"tolerance must be a positive length, got {tolerance!r}.")
-    if control_points is not None:
-        if int(control_points) != control_points or not int(degree) + 1 <= int(control_points) <= 256:
-            raise InputError(
-                f"control_points must be an integer from degree + 1 = {int(degree) + 1} to 256, "
-                f"got {control_points!r}.")
-
-
-def face_points(face, *, insertion="walton", level="centroid", normals="jet"):
+def face_points(face, options=None):
     """A face's nodes and the points inserted on it, as :func:`fit_face` fits them.
+
+    Parameters
+    ----------
+    face : Face
+    options : FitOptions or dict, optional
+        Its ``insertion``, ``level`` and ``normals``.
 
     Returns
     -------
@@ -252,19 +237,20 @@ def face_points(face, *, insertion="walton", level="centroid", normals="jet"):
         Nodes first (moved by Loop for ``insertion="loop"``), then the inserted points.
     inserted : (n + q,) bool
     """
+    opts = FitOptions.of(options)
     nrm = None
-    if insertion == "walton" and normals == "jet":
+    if opts.insertion == "walton" and opts.normals == "jet":
         nrm = quadric_normals(face.points, face.triangles)
-    return insert_points(face.points, face.triangles, method=insertion, level=level,
+    return insert_points(face.points, face.triangles, method=opts.insertion, level=opts.level,
                          normals=nrm)
 
 
-def fit_face(face, *, insertion="walton", level="centroid", normals="jet", degree=3,
-             tolerance=None, control_points=None, constraints=None):
+def fit_face(face, options, *, constraints=None):
     """Insert points on one face and fit its surface; never raises for a bad face.
 
-    ``constraints`` (s, 3): points on the face's edge curves, fitted with weight
-    :data:`EDGE_WEIGHT` so that the surface meets its B-rep edges.
+    ``options`` is a :class:`FitOptions`. ``constraints`` (s, 3): points on the face's
+    edge curves, fitted with weight :data:`EDGE_WEIGHT` so that the surface meets its
+    B-rep edges.
 
     Returns
     -------
@@ -273,19 +259,21 @@ def fit_face(face, *, insertion="walton", level="centroid", normals="jet", degre
     t0 = time.perf_counter()
     fr = FaceResult(id=face.id, name=face.name, face=face, points=len(face.points))
     try:
-        pts, ins = face_points(face, insertion=insertion, level=level, normals=normals)
+        pts, ins = face_points(face, options)
         fr.inserted = int(ins.sum())
         fr.insert_seconds = time.perf_counter() - t0
         # Loop moves the nodes, so its points no longer sit on the triangles' corners.
-        tri = None if insertion == "loop" else face.triangles
+        loop = options.insertion == "loop"
+        tri = None if loop else face.triangles
         weights = None
         if constraints is not None and len(constraints):
             weights = np.concatenate([np.ones(len(pts)), np.full(len(constraints), EDGE_WEIGHT)])
             pts = np.concatenate([pts, constraints])
-        surf = fit_surface(pts, degree=degree, size=control_points, tolerance=tolerance,
-                           triangles=tri, weights=weights)
+        surf = fit_surface(pts, degree=options.degree, control_points=options.control_points,
+                           tolerance=options.tolerance, triangles=tri, weights=weights,
+                           smoothing=options.smoothing)
         rep = surf.fit_report
-        uv = None if insertion == "loop" else rep.uv[: len(face.points)]
+        uv = None if loop else rep.uv[: len(face.points)]
         split = DEVIATION_SPLIT if len(face.triangles) <= DENSE_FACE else DEVIATION_SPLIT - 1
         fr.deviation = deviation(surf, face.points, face.triangles, uv=uv, samples=split)
         fr.surface = surf
@@ -300,16 +288,21 @@ def fit_face(face, *, insertion="walton", level="centroid", normals="jet", degre
 _BLAS_THREADS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
-def fit_all(faces, kw, jobs, progress, constraints):
-    """fit_face over all faces, in ``jobs`` processes. Results are in face order and do
-    not depend on ``jobs``: each face's fit is deterministic and independent."""
+def fit_all(faces, options, progress, constraints):
+    """fit_face over all faces, in ``options.jobs`` processes (at most one per core).
+    Results are in face order and do not depend on the number of processes: each face's
+    fit is deterministic and independent."""
     n = max(len(faces), 1)
-    if jobs <= 1 or len(faces) < 2:
+    workers = options.workers(len(faces))
+    if options.jobs > workers and options.jobs > (os.cpu_count() or 1):
+        warnings.warn(f"jobs={options.jobs}: this machine has {os.cpu_count()} cores; fitting "
+                      f"in {workers} processes.", MeshcadWarning, stacklevel=3)
+    if workers <= 1:
         out = []
         for i, face in enumerate(faces):
             if progress is not None:
                 progress(i / n, f"face {face.id}")
-            out.append(fit_face(face, constraints=constraints[i], **kw))
+            out.append(fit_face(face, options, constraints=constraints[i]))
         return out
     import concurrent.futures as cf
     import functools
@@ -325,9 +318,10 @@ def fit_all(faces, kw, jobs, progress, constraints):
     saved = {k: os.environ.get(k) for k in _BLAS_THREADS}
     os.environ.update({k: "1" for k in _BLAS_THREADS})
     try:
-        pool = cf.ProcessPoolExecutor(max_workers=min(jobs, len(faces)), mp_context=ctx)
+        pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
         # Workers start on the first submissions: keep the environment until then.
-        futs = {pool.submit(functools.partial(fit_face, constraints=constraints[i], **kw), faces[i]): i
+        futs = {pool.submit(functools.partial(fit_face, options=options,
+                                              constraints=constraints[i]), faces[i]): i
                 for i in order}
     finally:
         for k, v in saved.items():
@@ -345,36 +339,25 @@ def fit_all(faces, kw, jobs, progress, constraints):
     return out
 
 
-def check_jobs(jobs):
-    if not isinstance(jobs, (int, np.integer)) or jobs < 1:
-        raise InputError(f"jobs must be a positive integer, got {jobs!r}.")
-
-
-def fit_faces(faces, mesh, *, insertion="walton", level="centroid", normals="jet",
-                      degree=3, tolerance=None, control_points=None, progress=None,
-                      timings=None, jobs=1, constrain_edges=True, options=None, chains=None):
+def fit_faces(faces, mesh, options=None, *, progress=None, timings=None, constrain_edges=True,
+              chains=None, **overrides):
     """Fit every face of a partition: edge curves, then each face fitted to its own.
-
-    What :func:`meshcad_vtk.pipeline.reconstruct_mesh` does after finding the faces; for
-    callers that hold the faces already (the VTK filters rebuild them from a ``face_id``
-    polydata).
 
     Parameters
     ----------
     faces : list of Face
-        From :func:`~meshcad_vtk.core.topology.faces.build_faces`, all faces of the model (edge
-        curves are shared between neighbours).
+        From :func:`~meshcad_vtk.core.topology.faces.build_faces`, all faces of the model
+        (edge curves are shared between neighbours).
     mesh : FEMesh
         The model the faces come from: its ``diagonal`` sets the B-rep precision, its
         ``source``, ``displacement`` and ``scale`` go into the report and STEP header.
-    insertion, level, normals, degree, tolerance, control_points, progress, jobs
-        As in :func:`meshcad_vtk.pipeline.reconstruct`.
+    options : FitOptions or dict, optional
+        Default: :class:`FitOptions` (), with ``overrides`` applied.
+    progress : callable(fraction, message), optional
     timings : dict, optional
         Filled with the seconds per stage (edges, insertion, fit).
     constrain_edges : bool
         Fit faces to their shared edge curves (the B-rep needs it). Default True.
-    options : dict, optional
-        Extra entries put first in ``Model.options`` (face_array, feature_angle).
     chains : dict, optional
         Edge curves from :func:`~meshcad_vtk.core.edges.edge_chains` of the whole model,
         when ``faces`` is only a share of its faces (one process's share): each face is
@@ -384,11 +367,8 @@ def fit_faces(faces, mesh, *, insertion="walton", level="centroid", normals="jet
     -------
     Model
     """
-    check_jobs(jobs)
-    check_options(insertion, normals, degree, tolerance, control_points)
+    options = FitOptions.of(options, **overrides)
     timings = {} if timings is None else timings
-    kw = dict(insertion=insertion, level=level, normals=normals, degree=int(degree),
-              tolerance=tolerance, control_points=control_points)
     constraints = [None] * len(faces)
     if not constrain_edges:
         chains = None
@@ -397,14 +377,10 @@ def fit_faces(faces, mesh, *, insertion="walton", level="centroid", normals="jet
 
         t1 = time.perf_counter()
         if chains is None:
-            chains = edge_chains(faces, tolerance=tolerance)
+            chains = edge_chains(faces, tolerance=options.tolerance)
         constraints = [curve_samples(f, chains) for f in faces]
         timings["edges"] = time.perf_counter() - t1
-    results = fit_all(faces, kw, jobs, progress, constraints)
+    results = fit_all(faces, options, progress, constraints)
     timings["insertion"] = sum(r.insert_seconds for r in results)
     timings["fit"] = sum(r.seconds - r.insert_seconds for r in results)
-    options = {**(options or {}), "insertion": insertion, "level": level, "normals": normals,
-               "degree": int(degree), "tolerance": tolerance, "control_points": control_points}
     return Model(mesh=mesh, faces=results, options=options, timings=timings, chains=chains)
-
-

@@ -9,6 +9,9 @@ import numpy as np
 
 from ..errors import FieldError, InputError, MeshcadWarning
 
+#: The ``displacement`` that asks for none: the coordinates as they are (None detects one).
+NO_DISPLACEMENT = "none"
+
 #: Point-field names detected as a displacement when none is named (in this order).
 DISPLACEMENT_NAMES = ("U", "u", "displacement", "Displacement", "DISPLACEMENT", "DISP", "disp",
                       "DISPL", "displ")
@@ -44,13 +47,16 @@ def _as_vectors(values) -> np.ndarray | None:
 
 
 def pick_displacement(point_data: dict, name: str | None, source):
-    """The displacement field: the one named, else the one detected, else none.
+    """The displacement field: the one named, else (None) the one detected, else none;
+    :data:`NO_DISPLACEMENT` asks for none.
 
     Returns
     -------
     name : str or None
     vectors : (n, 3) float64 or None
     """
+    if name == NO_DISPLACEMENT and name not in point_data:
+        return None, None
     if name is not None:
         if not isinstance(name, str):
             raise InputError(f"displacement must be a point-field name or None, got {name!r}")

@@ -130,5 +130,5 @@ def read_meshio(path: Path) -> RawMesh:
             "truncated or not a mesh"
         ) from exc
     for note in notes:
-        warnings.warn(f"{path}: {note}", MeshcadWarning, stacklevel=3)  # read_fe's caller
+        warnings.warn(f"{path}: {note}", MeshcadWarning, stacklevel=4)  # read_fe's caller
     return raw

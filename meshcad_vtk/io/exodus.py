@@ -539,3 +539,28 @@ def _times(nc) -> list:
         return [None] * n_steps
     t = _floats(nc.variables["time_whole"])[:n_steps]
     return [float(x) if np.isfinite(x) else None for x in t]
+
+
+def exodus_fields(path: Path) -> dict:
+    """The nodal variables of an Exodus II file as :func:`read_exodus` gives them
+    (component triples joined), with their component counts, from the header only: no
+    values are read.
+
+    Raises
+    ------
+    MeshReadError
+        Not a netCDF/Exodus II file, or netCDF4 missing.
+    """
+    def fields(nc):
+        if not _dim(nc, "time_step"):
+            return {}
+        names = _strings(nc, "name_nod_var")
+        one = [np.zeros(1)] * len(names)
+        joined = assemble_components(names, one, _dim(nc, "num_dim") or 3)
+        return {name: _components(v) for name, v in joined.items()}
+
+    return _with_dataset(path, fields)
+
+
+def _components(values):
+    return int(np.shape(values)[1]) if np.ndim(values) == 2 else 1

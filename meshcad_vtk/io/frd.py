@@ -103,6 +103,17 @@ def frd_times(path: Path) -> list:
             if kind == "result" and lines[i][5:11].strip() == "DISP"]
 
 
+def frd_fields(path: Path) -> dict:
+    """The point fields :func:`read_frd` gives (``DISP``, 3 components, when the file has
+    a DISP block), from the block headers: no values are parsed."""
+    lines = _read_lines(path)
+    blocks, complete = _blocks(lines)
+    if not complete:
+        raise MeshReadError(f"{path}: truncated .frd (a block has no closing -3 line)")
+    has = any(kind == "result" and lines[i][5:11].strip() == "DISP" for kind, i, _ in blocks)
+    return {"DISP": 3} if has else {}
+
+
 def read_frd(path: Path, step=None) -> tuple[RawMesh, int]:
     """Read a CalculiX .frd file.
 

@@ -10,16 +10,13 @@ import numpy as np
 from ..core.topology.mesh import FEMesh
 from ..errors import InputError, MeshReadError
 from . import _compact
-from ._fields import apply_displacement, check_scale, pick_displacement
-from ._meshio import FORMATS, read_meshio
-from .exodus import EXTENSIONS as EXODUS_EXTENSIONS
-from .exodus import exodus_times, read_exodus
-from .frd import frd_times, read_frd
-from .xdmf import check_step, is_time_series, read_time_series, resolve_step, time_series_times
+from ._fields import NO_DISPLACEMENT, apply_displacement, check_scale, pick_displacement
+from .formats import FORMATS, format_of
+from .xdmf import check_step
 
 #: File extensions ``read_fe`` accepts: meshio's, and CalculiX and Exodus II results (our
 #: own readers).
-SUPPORTED_EXTENSIONS = tuple(sorted(set(FORMATS) | {".frd"} | set(EXODUS_EXTENSIONS)))
+SUPPORTED_EXTENSIONS = tuple(sorted(FORMATS))
 
 
 def read_fe(path, *, displacement=None, scale=1.0, step=None) -> FEMesh:
@@ -33,8 +30,9 @@ def read_fe(path, *, displacement=None, scale=1.0, step=None) -> FEMesh:
         detected and read one step at a time; in a .frd each DISP block is a step; an
         Exodus file's steps are its ``time_whole`` entries.
     displacement : str, optional
-        Point field to add to the coordinates, (n, 3) or (n, 2) for a 2-D model.
-        default: None, which detects a 2- or 3-component point field named U, u,
+        Point field to add to the coordinates, (n, 3) or (n, 2) for a 2-D model;
+        ``"none"``: the coordinates as they are, without a warning. default: None, which
+        detects a 2- or 3-component point field named U, u,
         displacement, Displacement, DISPLACEMENT, DISP, disp, DISPL or displ (Exodus
         components such as DISPLX/DISPLY/DISPLZ are joined first); with none found the
         coordinates are used as they are (many exports are already deformed) and a
@@ -69,17 +67,7 @@ def read_fe(path, *, displacement=None, scale=1.0, step=None) -> FEMesh:
     if displacement is not None and not isinstance(displacement, str):
         raise InputError(f"displacement must be a point-field name or None, got {displacement!r}")
     path = _check_path(path)
-
-    if path.suffix.lower() == ".frd":
-        raw, n_steps = read_frd(path, step)
-        resolve_step(step, max(n_steps, 1), path)
-    elif path.suffix.lower() in EXODUS_EXTENSIONS:
-        raw = read_exodus(path, step)
-    elif path.suffix.lower() in (".xdmf", ".xmf") and is_time_series(path):
-        raw = read_time_series(path, step)
-    else:
-        resolve_step(step, 1, path)
-        raw = read_meshio(path)
+    raw = format_of(path).read(path, step)
     return _build(raw, path, displacement, scale)
 
 
@@ -107,18 +95,31 @@ def time_steps(path) -> list:
         Missing, empty or unreadable file, or unknown extension.
     """
     path = _check_path(path)
-    ext = path.suffix.lower()
-    if ext == ".frd":
-        times = frd_times(path)
-    elif ext in EXODUS_EXTENSIONS:
-        times = exodus_times(path)
-    elif ext in (".xdmf", ".xmf") and is_time_series(path):
-        times = time_series_times(path)
-    else:
-        times = []
+    times = format_of(path).times(path)
     if not times:
         return [0.0]
     return [float(k) if t is None else float(t) for k, t in enumerate(times)]
+
+
+def point_fields(path) -> dict:
+    """The point fields of a file and their component counts, cheaply: from the file's
+    header where the format allows it (.vtu, .msh, .xdmf, .frd, Exodus), by reading it
+    otherwise. The names are those :func:`read_fe` gives (Exodus components joined);
+    the displacement candidates are the fields of 2 or 3 components.
+
+    Returns
+    -------
+    dict[str, int]
+
+    Raises
+    ------
+    MeshReadError
+        Missing, empty or unreadable file, or unknown extension.
+    """
+    path = _check_path(path)
+    fields = format_of(path).fields(path)
+    # meshio's bookkeeping (gmsh:dim_tags) is no field of the user's.
+    return {k: v for k, v in fields.items() if not k.startswith("gmsh:")}
 
 
 def _check_path(path) -> Path:

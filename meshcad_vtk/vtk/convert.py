@@ -9,7 +9,7 @@
 - :func:`boundary_polydata` / :func:`faces_from_polydata`: the boundary with its face ids
   (``face_id`` cells, ``boundary_index`` points, face names in field data) and back to the
   core :class:`~meshcad_vtk.core.topology.faces.Face` objects.
-- :func:`fit_blocks` / :func:`reconstruction_from_blocks`: the fitted faces, one block per
+- :func:`fit_blocks` / :func:`model_from_blocks`: the fitted faces, one block per
   face with its B-spline and its mesh in field data, and back to a
   :class:`~meshcad_vtk.core.model.Model` that builds the same B-rep without
   refitting. The field-data layout is listed in :data:`BLOCK_FIELDS`.
@@ -22,8 +22,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.options import OPTIONS, FitOptions
 from ..core.topology.mesh import SURFACE_CELLS, VOLUME_CELLS, FEMesh
 from ..errors import InputError
+from ..io import apply_displacement, check_scale, pick_displacement
 
 #: meshio cell type -> VTK cell type id (node order is the same: meshio uses VTK's).
 MESHIO_TO_VTK = {
@@ -47,7 +49,7 @@ _EXTRA = {(_VTK_POLYGON, 3): ("triangle", None), (_VTK_POLYGON, 4): ("quad", Non
 CELL_SET_PREFIX = "cell_set:"
 FIELD_DATA_PREFIX = "field_data:"
 
-#: Field data of each FitFaces block (``face_<id>``), for :func:`reconstruction_from_blocks`.
+#: Field data of each FitFaces block (``face_<id>``), for :func:`model_from_blocks`.
 #: Name -> what it holds; "(k,)" arrays are tuples of k components.
 BLOCK_FIELDS = {
     "model": "str: JSON {source, displacement, scale, diagonal, options} of the whole model",
@@ -326,6 +328,16 @@ def _spread(by_type, kinds, sizes, total):
     return np.concatenate(parts) if parts else np.zeros((total,) + tail, dtype)
 
 
+def is_dataset(obj):
+    """Whether ``obj`` is a ``vtkDataSet`` (a pyvista dataset is one); False where VTK is
+    not installed."""
+    try:
+        from vtkmodules.vtkCommonDataModel import vtkDataSet
+    except ImportError:
+        return False
+    return isinstance(obj, vtkDataSet)
+
+
 def fe_mesh(dataset, *, displacement=None, scale=1.0):
     """Any ``vtkDataSet`` (an unstructured grid, a polydata, ...) as an :class:`FEMesh`.
 
@@ -342,8 +354,10 @@ def fe_mesh(dataset, *, displacement=None, scale=1.0):
     ----------
     dataset : vtkDataSet
     displacement : str, optional
-        A point array to add to the points (times ``scale``). Default None: the points
-        as they are (a VTK dataset is taken as shown; FEReader's output is deformed).
+        A point array to add to the points (times ``scale``); ``"none"``: the points as
+        they are. Default None detects one, as :func:`meshcad_vtk.read_fe` does, unless
+        the dataset is already deformed: meshcad's own output (FEReader,
+        :func:`unstructured_grid`) says so in its field data ``displacement``.
     scale : float
 
     Returns
@@ -351,26 +365,67 @@ def fe_mesh(dataset, *, displacement=None, scale=1.0):
     FEMesh
         Only the points the kept cells use (``node_ids`` their index in the dataset).
     """
-    from vtkmodules.vtkCommonDataModel import vtkDataSet, vtkPolyData, vtkUnstructuredGrid
+    from vtkmodules.vtkCommonDataModel import vtkDataSet
 
     if not isinstance(dataset, vtkDataSet):
         raise InputError(f"fe_mesh needs a vtkDataSet, got {type(dataset).__name__}.")
+    scale = check_scale(scale)
+    grid = _as_unstructured(dataset)
+    cells_by_type, index_by_type = _cell_blocks(grid)
+    used = np.unique(np.concatenate([c.ravel() for c in cells_by_type.values()])) \
+        if cells_by_type else np.zeros(0, np.int64)
+    points = _points_of(grid)
+    remap = np.full(len(points), -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    cells = {t: remap[c] for t, c in cells_by_type.items()}
+    point_data = {name: values[used] for name, values in _arrays(grid.GetPointData())}
+    cell_data, cell_sets = _cell_arrays(grid, index_by_type)
+    meta = field_dict(dataset)
+    field_data = {k[len(FIELD_DATA_PREFIX):]: np.asarray(v) for k, v in meta.items()
+                  if k.startswith(FIELD_DATA_PREFIX)}
+    source = meta.get("source", "") if isinstance(meta.get("source"), str) else ""
+    pts, reference = points[used], None
+    shown = meta.get("displacement")
+    if displacement is None and isinstance(shown, str):
+        # Already deformed by meshcad (or found to need none): taken as shown.
+        disp, scl = shown or None, float(np.ravel(meta.get("scale", [1.0]))[0])
+    else:
+        disp, vectors = pick_displacement(point_data, displacement, source or "the dataset")
+        scl = scale if vectors is not None else 1.0
+        if vectors is not None:
+            reference, pts = pts, apply_displacement(pts, vectors, scale, disp, source)
+    t = meta.get("TimeValue")
+    return FEMesh(points=pts, cells=cells, cell_data=cell_data, point_data=point_data,
+                  cell_sets=cell_sets, field_data=field_data, source=source,
+                  reference_points=reference, node_ids=used, displacement=disp, scale=scl,
+                  time=None if t is None else float(np.ravel(t)[0]))
+
+
+def _as_unstructured(dataset):
+    """The dataset as a vtkUnstructuredGrid (polydata strips and polygons triangulated)."""
+    from vtkmodules.vtkCommonDataModel import vtkPolyData, vtkUnstructuredGrid
+
     if isinstance(dataset, vtkPolyData) and _needs_triangulation(dataset):
         dataset = _triangulate(dataset)
-    if not isinstance(dataset, vtkUnstructuredGrid):
-        from vtkmodules.vtkFiltersCore import vtkAppendFilter
+    if isinstance(dataset, vtkUnstructuredGrid):
+        return dataset
+    from vtkmodules.vtkFiltersCore import vtkAppendFilter
 
-        app = vtkAppendFilter()
-        app.AddInputData(dataset)
-        app.Update()
-        dataset = app.GetOutput()
-    points = _points_of(dataset)
-    n_cells = dataset.GetNumberOfCells()
+    app = vtkAppendFilter()
+    app.AddInputData(dataset)
+    app.Update()
+    return app.GetOutput()
+
+
+def _cell_blocks(grid):
+    """meshio-typed connectivity of the grid's cells, by type in order of first
+    appearance, and each block's cell indices in the grid."""
+    n_cells = grid.GetNumberOfCells()
     if n_cells:
         from vtkmodules.util.numpy_support import vtk_to_numpy
 
-        vtypes = np.array(vtk_to_numpy(_cell_types(dataset)), dtype=np.int64)
-        cells = dataset.GetCells()
+        vtypes = np.array(vtk_to_numpy(_cell_types(grid)), dtype=np.int64)
+        cells = grid.GetCells()
         offsets = np.array(vtk_to_numpy(cells.GetOffsetsArray()), dtype=np.int64)
         conn = np.array(vtk_to_numpy(cells.GetConnectivityArray()), dtype=np.int64)
     else:
@@ -395,10 +450,8 @@ def fe_mesh(dataset, *, displacement=None, scale=1.0):
         for vt, k, _ in kinds:
             sel |= (vtypes == vt) & (npc == k)
         first[name] = int(np.flatnonzero(sel)[0])
-    order = sorted(groups, key=first.get)
-
     cells_by_type, index_by_type = {}, {}
-    for name in order:
+    for name in sorted(groups, key=first.get):
         idx_parts, rows_parts = [], []
         for vt, k, perm in groups[name]:
             idx = np.flatnonzero((vtypes == vt) & (npc == k))
@@ -411,27 +464,21 @@ def fe_mesh(dataset, *, displacement=None, scale=1.0):
         rows = np.concatenate(rows_parts)
         o = np.argsort(idx, kind="stable")
         cells_by_type[name], index_by_type[name] = rows[o], idx[o]
+    return cells_by_type, index_by_type
 
-    used = np.unique(np.concatenate([c.ravel() for c in cells_by_type.values()])) \
-        if cells_by_type else np.zeros(0, np.int64)
-    remap = np.full(len(points), -1, dtype=np.int64)
-    remap[used] = np.arange(len(used))
-    cells = {t: remap[c] for t, c in cells_by_type.items()}
 
-    point_data = {}
-    pd = dataset.GetPointData()
-    for i in range(pd.GetNumberOfArrays()):
-        arr = pd.GetArray(i)
-        if arr is None or arr.GetName() is None:
-            continue
-        point_data[arr.GetName()] = _numpy(arr)[used]
+def _arrays(attrs):
+    """(name, numpy values) of every named data array of point or cell data."""
+    for i in range(attrs.GetNumberOfArrays()):
+        arr = attrs.GetArray(i)
+        if arr is not None and arr.GetName() is not None:
+            yield arr.GetName(), _numpy(arr)
+
+
+def _cell_arrays(grid, index_by_type):
+    """Cell data split by cell type, and the ``cell_set:NAME`` arrays as cell sets."""
     cell_data, cell_sets = {}, {}
-    cd = dataset.GetCellData()
-    for i in range(cd.GetNumberOfArrays()):
-        arr = cd.GetArray(i)
-        if arr is None or arr.GetName() is None:
-            continue
-        name, values = arr.GetName(), _numpy(arr)
+    for name, values in _arrays(grid.GetCellData()):
         if name.startswith(CELL_SET_PREFIX):
             by_type = {t: np.flatnonzero(values[idx] != 0).astype(np.int64)
                        for t, idx in index_by_type.items()}
@@ -445,34 +492,7 @@ def fe_mesh(dataset, *, displacement=None, scale=1.0):
                 by_type[t] = v
         if by_type:
             cell_data[name] = by_type
-    meta = field_dict(dataset)
-    field_data = {k[len(FIELD_DATA_PREFIX):]: np.asarray(v) for k, v in meta.items()
-                  if k.startswith(FIELD_DATA_PREFIX)}
-    pts = points[used]
-    reference = None
-    if displacement is not None:
-        if displacement not in point_data:
-            from ..errors import FieldError
-
-            raise FieldError(f"displacement={displacement!r}: the dataset has no such point "
-                             f"array; point arrays: {sorted(point_data)}.")
-        u = np.asarray(point_data[displacement], dtype=np.float64)
-        if u.ndim != 2 or u.shape[1] not in (2, 3):
-            from ..errors import FieldError
-
-            raise FieldError(f"displacement={displacement!r} has shape {u.shape}; expected "
-                             "(n, 3) or (n, 2).")
-        if u.shape[1] == 2:
-            u = np.column_stack([u, np.zeros(len(u))])
-        reference, pts = pts, pts + float(scale) * u
-    disp = displacement if displacement is not None else (meta.get("displacement") or None)
-    scl = float(scale) if displacement is not None else float(np.ravel(meta.get("scale", [1.0]))[0])
-    t = meta.get("TimeValue")
-    return FEMesh(points=pts, cells=cells, cell_data=cell_data, point_data=point_data,
-                  cell_sets=cell_sets, field_data=field_data,
-                  source=meta.get("source", "") if isinstance(meta.get("source"), str) else "",
-                  reference_points=reference, node_ids=used, displacement=disp, scale=scl,
-                  time=None if t is None else float(np.ravel(t)[0]))
+    return cell_data, cell_sets
 
 
 def _cell_types(grid):
@@ -645,7 +665,7 @@ def _model_json(rec):
     m = rec.mesh
     return json.dumps({"source": m.source or "", "displacement": m.displacement,
                        "scale": float(m.scale), "diagonal": float(m.diagonal),
-                       "options": rec.options}, default=_json_default)
+                       "options": rec.options.as_dict()}, default=_json_default)
 
 
 def _json_default(o):
@@ -745,7 +765,65 @@ def fit_blocks(rec, *, samples=None, face_ids=None):
     mb = multiblock([(f"face_{i}", by_id.get(i)) for i in ids])
     set_field(mb.GetFieldData(), "model", model)
     mb.GetFieldData().AddArray(_vtk_array(np.array(ids, dtype=np.int64), "face_ids"))
+    if rec.chains is not None:
+        for name, value in _chain_fields(rec.chains).items():
+            set_field(mb.GetFieldData(), name, value)
     return mb
+
+
+def _offsets(parts):
+    return np.concatenate([[0], np.cumsum([len(x) for x in parts])]).astype(np.int64)
+
+
+def _chain_fields(chains):
+    """The model's edge curves (:func:`~meshcad_vtk.core.edges.edge_chains`) as flat
+    arrays, so that a writer rebuilds the B-rep from the blocks without refitting them."""
+    ch = list(chains.values())
+    keys = [np.asarray(c.key, dtype=np.int64) for c in ch]
+    knots = [np.asarray(c.curve.knots, dtype=float) for c in ch]
+    ctrl = [np.asarray(c.curve.control_points, dtype=float) for c in ch]
+    return {
+        "chain_keys": np.concatenate(keys) if keys else np.zeros(0, np.int64),
+        "chain_key_offsets": _offsets(keys),
+        "chain_params": np.concatenate([c.params for c in ch]) if ch else np.zeros(0),
+        "chain_degree": np.array([c.curve.degree for c in ch], dtype=np.int64),
+        "chain_periodic": np.array([int(c.curve.periodic) for c in ch], dtype=np.int64),
+        "chain_knots": np.concatenate(knots) if knots else np.zeros(0),
+        "chain_knot_offsets": _offsets(knots),
+        "chain_control_points": np.concatenate(ctrl) if ctrl else np.zeros((0, 3)),
+        "chain_control_offsets": _offsets(ctrl),
+    }
+
+
+def _chains_of(top, faces):
+    """The edge curves :func:`_chain_fields` packed, or None when the multiblock has none."""
+    from ..core.edges import Chain
+    from ..core.spline.curves import BSplineCurve
+
+    if "chain_key_offsets" not in top:
+        return None
+    n = 1 + max(int(f.vertex_index.max()) for f in faces if len(f.vertex_index))
+    gpts = np.zeros((n, 3))
+    for f in faces:
+        gpts[f.vertex_index] = f.points
+    ko = np.ravel(top["chain_key_offsets"]).astype(np.int64)
+    keys = np.ravel(top["chain_keys"]).astype(np.int64) if ko[-1] else np.zeros(0, np.int64)
+    params = np.ravel(top["chain_params"]).astype(float) if ko[-1] else np.zeros(0)
+    no = np.ravel(top["chain_knot_offsets"]).astype(np.int64)
+    knots = np.ravel(top["chain_knots"]).astype(float) if no[-1] else np.zeros(0)
+    co = np.ravel(top["chain_control_offsets"]).astype(np.int64)
+    ctrl = _as_2d(top["chain_control_points"], 3).astype(float) if co[-1] else np.zeros((0, 3))
+    degree = np.ravel(top["chain_degree"]).astype(int)
+    periodic = np.ravel(top["chain_periodic"]).astype(bool)
+    chains = {}
+    for i in range(len(ko) - 1):  # loop over chains
+        key = keys[ko[i]:ko[i + 1]]
+        curve = BSplineCurve(int(degree[i]), knots[no[i]:no[i + 1]], ctrl[co[i]:co[i + 1]],
+                             periodic=bool(periodic[i]))
+        k = tuple(int(x) for x in key)
+        chains[k] = Chain(key=k, points=gpts[key], closed=k[0] == k[-1], curve=curve,
+                          params=params[ko[i]:ko[i + 1]].copy())
+    return chains
 
 
 def _scalar(d, k, cast=float):
@@ -757,10 +835,10 @@ def _as_2d(a, k):
     return a.reshape(-1, k)
 
 
-def reconstruction_from_blocks(mb):
+def model_from_blocks(mb):
     """Rebuild the :class:`~meshcad_vtk.core.model.Model` that :func:`fit_blocks`
     packed: the faces, surfaces, fitted parameters, statuses and figures, and the edge
-    curves (refitted from the faces, deterministically), so that
+    curves (as packed; refitted from the faces only when the multiblock has none), so that
     :func:`meshcad_vtk.cad.model.build_brep` / ``write_step`` give the B-rep of the
     original without refitting any face.
 
@@ -844,7 +922,7 @@ def reconstruction_from_blocks(mb):
     if not results:
         raise InputError("the multiblock holds no face.")
     model = model or {}
-    options = model.get("options", {})
+    options = FitOptions.of({k: v for k, v in model.get("options", {}).items() if k in OPTIONS})
     faces = [fr.face for fr in results]
     n = 1 + max(int(f.vertex_index.max()) for f in faces if len(f.vertex_index))
     pts = np.zeros((n, 3))
@@ -854,11 +932,13 @@ def reconstruction_from_blocks(mb):
     mesh = SurfaceMesh(points=pts, cells={"triangle": tris}, source=model.get("source", ""),
                        displacement=model.get("displacement"), scale=float(model.get("scale", 1.0)),
                        model_diagonal=model.get("diagonal"))
-    chains = edge_chains(faces, tolerance=options.get("tolerance"))
+    chains = _chains_of(top, faces)
+    if chains is None:
+        chains = edge_chains(faces, tolerance=options.tolerance)
     return Model(mesh=mesh, faces=results, options=options, timings={}, chains=chains)
 
 
-__all__ = ["polydata", "point_cloud", "multiblock", "unstructured_grid", "fe_mesh",
+__all__ = ["polydata", "point_cloud", "multiblock", "unstructured_grid", "fe_mesh", "is_dataset",
            "boundary_polydata", "faces_from_polydata", "fit_blocks",
-           "reconstruction_from_blocks", "field_dict", "SurfaceMesh", "BLOCK_FIELDS",
+           "model_from_blocks", "field_dict", "SurfaceMesh", "BLOCK_FIELDS",
            "MESHIO_TO_VTK", "VOLUME_CELLS", "SURFACE_CELLS"]

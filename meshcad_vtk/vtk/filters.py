@@ -18,6 +18,7 @@ import json
 import math
 import numbers
 import os
+import traceback
 import warnings
 
 import numpy as np
@@ -27,13 +28,12 @@ from vtkmodules.vtkCommonDataModel import (vtkDataObject, vtkDataSet, vtkMultiBl
                                            vtkPolyData, vtkUnstructuredGrid)
 from vtkmodules.vtkCommonExecutionModel import vtkAlgorithm, vtkStreamingDemandDrivenPipeline
 
-from ..core.topology.faces import DEFAULT_FEATURE_ANGLE
-from ..core.insertion.walton import INSERT_METHODS
+from ..core.options import OPTIONS, FitOptions
 from ..errors import InputError, MeshcadError
 from . import convert
 
 __all__ = ["FEReader", "BoundaryFaces", "WaltonRefine", "FitFaces", "STEPWriter",
-           "STEP_EXTENSIONS", "SCHEMAS", "UNITS"]
+           "STEP_EXTENSIONS", "SCHEMAS", "UNITS", "OPTIONS"]
 
 #: File extensions the STEP writer takes.
 STEP_EXTENSIONS = (".step", ".stp")
@@ -93,7 +93,9 @@ class _Algorithm(VTKPythonAlgorithmBase):
                 self._error(str(exc))
                 value, ok = None, False
             except Exception as exc:  # noqa: BLE001 -- a bug must still reach the user
-                self._error(f"unexpected {type(exc).__name__}: {exc}")
+                # The traceback goes with it (as pyvista's algorithms do): VTK would
+                # otherwise swallow the reason into "returned failure".
+                self._error(f"unexpected {type(exc).__name__}: {exc}\n{traceback.format_exc()}")
                 value, ok = None, False
         for w in caught:
             self._warning(str(w.message))
@@ -125,22 +127,83 @@ def _check_real(value, what, *, lo=None, hi=None, lo_open=False, hi_open=False):
     return v
 
 
-def _check_int(value, what, *, lo=None, hi=None, allowed=()):
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise InputError(f"{what} must be an integer, got {value!r}.")
-    v = int(value)
-    if v in allowed:
-        return v
-    if (lo is not None and v < lo) or (hi is not None and v > hi):
-        extra = f" (or {', '.join(map(str, allowed))})" if allowed else ""
-        raise InputError(f"{what} must be from {lo} to {hi}{extra}, got {value!r}.")
-    return v
-
-
 def _check_choice(value, choices, what):
     if value not in choices:
         raise InputError(f"{what}={value!r} is unknown; choose one of {', '.join(choices)}.")
     return value
+
+
+def _from_vtk(opt, value):
+    """A VTK property value as the option takes it: the "automatic" 0 or "" of a VTK
+    property (which has no None) becomes None, and Level 0 becomes "centroid"."""
+    if value is None:
+        raise InputError(f"{opt.vtk_name}: give a value (VTK properties have no None; "
+                         f"{opt.vtk_auto!r} stands for automatic where there is one).")
+    if opt.vtk_auto is not None and not isinstance(value, bool) and value == opt.vtk_auto:
+        if opt.kind == "level":
+            return "centroid"
+        if opt.kind == "name" or isinstance(value, numbers.Real):
+            return None
+    if opt.kind == "level" and isinstance(value, str):
+        raise InputError(f"{opt.vtk_name} must be an integer (0 = one point per triangle, at "
+                         f"its centroid), got {value!r}.")
+    return value
+
+
+def _to_vtk(opt, value):
+    """The inverse of :func:`_from_vtk`, for the getters."""
+    if value is None or (opt.kind == "level" and value == "centroid"):
+        return opt.vtk_auto
+    return value
+
+
+class _Options:
+    """The ``Set<Name>``/``Get<Name>`` pair of every option a filter carries (its
+    ``CARRIES``, names of :data:`OPTIONS`), made from the option's description: each
+    setter checks its value and calls ``Modified()`` only on a change; 0 (or "") stands
+    for "automatic" where an option has one. :meth:`_fit_options` gives them as one
+    :class:`FitOptions`, where combinations are checked."""
+
+    CARRIES = ()
+
+    def __init_subclass__(cls, **kw):
+        super().__init_subclass__(**kw)
+        for name in cls.__dict__.get("CARRIES", ()):
+            opt = OPTIONS[name]
+            setattr(cls, f"Set{opt.vtk_name}", _option_setter(opt))
+            setattr(cls, f"Get{opt.vtk_name}", _option_getter(opt))
+
+    def _init_options(self):
+        self._options = {name: OPTIONS[name].default for name in self.CARRIES}
+
+    def _fit_options(self, **more):
+        """The carried options (and ``more``) as a FitOptions; InputError on a bad pair."""
+        return FitOptions.of({**more, **self._options})
+
+
+def _option_setter(opt):
+    def setter(self, value):
+        try:
+            v = opt.check(_from_vtk(opt, value))
+        except InputError as exc:
+            raise InputError(f"{opt.vtk_name}: {exc}") from None
+        if self._options[opt.name] != v:
+            self._options[opt.name] = v
+            self.Modified()
+
+    setter.__name__ = f"Set{opt.vtk_name}"
+    setter.__doc__ = f"{opt.help}" + (f" 0 (or \"\"): automatic, {opt.auto}."
+                                      if opt.vtk_auto is not None else "")
+    return setter
+
+
+def _option_getter(opt):
+    def getter(self):
+        return _to_vtk(opt, self._options[opt.name])
+
+    getter.__name__ = f"Get{opt.vtk_name}"
+    getter.__doc__ = f"The {opt.vtk_name} option (see Set{opt.vtk_name})."
+    return getter
 
 
 def _output(cls, out_info):
@@ -213,17 +276,16 @@ class FEReader(_Displacement, _Algorithm):
 
     def GetPointFieldNames(self):
         """Names of the file's 2- and 3-component point fields (displacement
-        candidates). Reads the file once per file version."""
-        from ..io import read_fe
+        candidates), from the file's header (:func:`meshcad_vtk.io.point_fields`), once
+        per file version."""
+        from ..io import point_fields
 
         if not self._file_name or not os.path.isfile(self._file_name):
             return []
         key = (self._file_name, os.path.getmtime(self._file_name))
         if self._fields is None or self._fields[0] != key:
-            ok, mesh = self._call(_quiet_read, read_fe, self._file_name)
-            names = [] if not ok else sorted(
-                n for n, v in mesh.point_data.items()
-                if np.ndim(v) == 2 and np.shape(v)[1] in (2, 3))
+            ok, fields = self._call(point_fields, self._file_name)
+            names = [] if not ok else sorted(n for n, c in fields.items() if c in (2, 3))
             self._fields = (key, names)
         return list(self._fields[1])
 
@@ -287,62 +349,38 @@ class FEReader(_Displacement, _Algorithm):
         return 1
 
 
-def _quiet_read(read_fe, path):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return read_fe(path)
-
-
 # --------------------------------------------------------------------------------------
 # BoundaryFaces
 # --------------------------------------------------------------------------------------
-class BoundaryFaces(_Displacement, _Algorithm):
+class BoundaryFaces(_Options, _Displacement, _Algorithm):
     """Volume or shell mesh (any ``vtkDataSet``) -> its boundary triangles with CAD face
     ids (``vtkPolyData``), through :mod:`meshcad_vtk.core.topology.faces`.
 
     Faces from the mesh's tags (the cell array FaceArray, else gmsh:geometrical /
     gmsh:physical / cell sets on the surface cells), else region growing with the
     dihedral FeatureAngle and, with CurvatureSplit, a split where the curvature jumps.
-    The points are taken as they are (FEReader's output is deformed).
+
+    The displacement: Displacement "" (the default) detects one among the input's point
+    arrays, as :func:`meshcad_vtk.read_fe` does, unless the input is already deformed
+    (FEReader's output says so in its field data); "none" takes the points as they are;
+    a name adds that point array, times Scale.
 
     Output: cell array ``face_id``; point array ``boundary_index`` (index in the core
     Boundary) and the input's point arrays; field data ``face_ids`` / ``face_names``
-    (see :func:`convert.boundary_polydata`).
+    and the partition options (see :func:`convert.boundary_polydata`).
 
-    Properties: FaceArray (str, "" = auto), FeatureAngle (degrees in (0, 180), default
-    30), CurvatureSplit (bool, default True), Displacement (a point array to add, "" =
-    none) and Scale (its factor, > 0, default 1).
+    Properties: FaceArray, FeatureAngle, CurvatureSplit (:data:`OPTIONS`), Displacement,
+    Scale.
     """
+
+    CARRIES = ("face_array", "feature_angle", "curvature_split")
 
     def __init__(self):
         super().__init__(nInputPorts=1, inputType="vtkDataSet", nOutputPorts=1,
                          outputType="vtkPolyData")
-        self._face_array = ""
-        self._feature_angle = DEFAULT_FEATURE_ANGLE
-        self._curvature_split = True
+        self._init_options()
         self._displacement = ""
         self._scale = 1.0
-
-    def SetFaceArray(self, name):
-        self._set("_face_array", _check_str(name, "FaceArray"))
-
-    def GetFaceArray(self):
-        return self._face_array
-
-    def SetFeatureAngle(self, angle):
-        self._set("_feature_angle", _check_real(angle, "FeatureAngle", lo=0.0, hi=180.0,
-                                                lo_open=True, hi_open=True))
-
-    def GetFeatureAngle(self):
-        return self._feature_angle
-
-    def SetCurvatureSplit(self, flag):
-        if not isinstance(flag, (bool, np.bool_, numbers.Integral)) or int(flag) not in (0, 1):
-            raise InputError(f"CurvatureSplit must be True or False, got {flag!r}.")
-        self._set("_curvature_split", bool(flag))
-
-    def GetCurvatureSplit(self):
-        return self._curvature_split
 
     def RequestData(self, request, in_info, out_info):
         inp = vtkDataSet.GetData(in_info[0], 0)
@@ -358,15 +396,16 @@ class BoundaryFaces(_Displacement, _Algorithm):
         from ..core.topology.boundary import boundary_surface
         from ..core.topology.faces import partition
 
+        opts = self._fit_options()
         mesh = convert.fe_mesh(inp, displacement=self._displacement or None, scale=self._scale)
         boundary = boundary_surface(mesh)
         self._progress(0.3, "faces")
-        labels, names = partition(boundary, mesh, face_array=self._face_array or None,
-                                  feature_angle=self._feature_angle,
-                                  curvature_split=self._curvature_split)
+        labels, names = partition(boundary, mesh, face_array=opts.face_array,
+                                  feature_angle=opts.feature_angle,
+                                  curvature_split=opts.curvature_split)
         out = convert.boundary_polydata(mesh, boundary, labels, names)
         convert.set_field(out.GetFieldData(), "partition", json.dumps(
-            {"face_array": self._face_array or None, "feature_angle": self._feature_angle}))
+            {name: getattr(opts, name) for name in self.CARRIES}))
         return out
 
 
@@ -378,15 +417,10 @@ def _partition_options(pd):
         return {}
 
 
-def _check_level(level):
-    v = _check_int(level, "Level", lo=2, hi=64, allowed=(0,))
-    return "centroid" if v == 0 else v
-
-
 # --------------------------------------------------------------------------------------
 # WaltonRefine
 # --------------------------------------------------------------------------------------
-class WaltonRefine(_Algorithm):
+class WaltonRefine(_Options, _Algorithm):
     """Faces (polydata with ``face_id``) -> each face's nodes and inserted points, as
     :func:`meshcad_vtk.core.model.fit_face` fits them (Walton insertion with jet normals,
     one Loop step, or the nodes only).
@@ -395,28 +429,16 @@ class WaltonRefine(_Algorithm):
     (uint8, 1 for an inserted point) and ``face_id``. Nodes on a face border appear once
     per face.
 
-    Properties: Insertion ("walton", "loop", "none"), Level (int: 0 = one point per
-    triangle at its centroid, k >= 2 = the order-k lattice of each triangle).
+    Properties: Insertion, Level (0: one point per triangle, at its centroid; k >= 2: the
+    order-k lattice of each triangle), Normals (:data:`OPTIONS`).
     """
+
+    CARRIES = ("insertion", "level", "normals")
 
     def __init__(self):
         super().__init__(nInputPorts=1, inputType="vtkPolyData", nOutputPorts=1,
                          outputType="vtkPolyData")
-        self._insertion = "walton"
-        self._level = 0
-
-    def SetInsertion(self, method):
-        self._set("_insertion", _check_choice(method, INSERT_METHODS, "Insertion"))
-
-    def GetInsertion(self):
-        return self._insertion
-
-    def SetLevel(self, level):
-        _check_level(level)
-        self._set("_level", int(level))
-
-    def GetLevel(self):
-        return self._level
+        self._init_options()
 
     def RequestData(self, request, in_info, out_info):
         from ..core.model import face_points
@@ -426,13 +448,15 @@ class WaltonRefine(_Algorithm):
         if not ok:
             return 0
         faces, _ = got
-        level = _check_level(self._level)
+        ok, opts = self._call(self._fit_options)
+        if not ok:
+            return 0
         pts, ins, fid = [], [], []
         n = max(len(faces), 1)
         for i, face in enumerate(faces):  # loop over faces
             self._progress(i / n, f"face {face.id}")
             try:
-                p, m = face_points(face, insertion=self._insertion, level=level)
+                p, m = face_points(face, opts)
             except (MeshcadError, ValueError, RuntimeError, IndexError, np.linalg.LinAlgError) as exc:
                 self._error(f"face {face.id}{_label(face)}: insertion failed: "
                             f"{type(exc).__name__}: {exc}")
@@ -456,74 +480,36 @@ def _label(face):
 # --------------------------------------------------------------------------------------
 # FitFaces
 # --------------------------------------------------------------------------------------
-class FitFaces(_Algorithm):
+class FitFaces(_Options, _Algorithm):
     """Faces (polydata with ``face_id`` from :class:`BoundaryFaces`) -> fitted B-spline
     faces, a ``vtkMultiBlockDataSet`` with one block per face named ``face_<id>``.
 
     The faces are rebuilt from the polydata (:func:`convert.faces_from_polydata`) and
     fitted by :func:`meshcad_vtk.core.model.fit_faces`, as the command line fits
     them (edge curves first, each face fitted to its own). Each block is the face's
-    surface sampled over its trimmed domain (Resolution samples per triangle edge) with
-    point arrays ``deviation`` and ``face_id``; its field data hold the B-spline, the
-    status and figures, and the face's mesh and loops (:data:`convert.BLOCK_FIELDS`), so
-    that :class:`STEPWriter` builds the B-rep without refitting. A face that fails is
-    reported as a VTK error naming it and why; its block then has no points.
+    surface sampled over its trimmed domain (Samples per triangle edge) with point arrays
+    ``deviation`` and ``face_id``; its field data hold the B-spline, the status and
+    figures, and the face's mesh and loops (:data:`convert.BLOCK_FIELDS`), and the
+    multiblock's the edge curves, so that :class:`STEPWriter` builds the B-rep without
+    refitting. A face that fails is reported as a VTK error naming it and why; its block
+    then has no points.
 
     Under MPI (UPDATE_NUMBER_OF_PIECES > 1) each piece fits every n-th face; the other
     slots are left empty, and STEPWriter gathers them on rank 0.
 
-    Properties: Insertion ("walton", "loop", "none"), Degree (1..5, default 3),
-    Tolerance (absolute; 0 = 1e-4 of each face's diagonal), ControlPoints (0 = grow to
-    the tolerance, else degree + 1 .. 256 per direction), Resolution (samples per
-    triangle edge; 0 = by face density), Jobs (processes, default 1).
+    Properties: Insertion, Level, Normals, Degree, Tolerance (0: automatic),
+    ControlPoints (0: grow to the tolerance), Smoothing, Samples (0: by face density),
+    Jobs (:data:`OPTIONS`).
     """
+
+    CARRIES = ("insertion", "level", "normals", "degree", "tolerance", "control_points",
+               "smoothing", "samples", "jobs")
 
     def __init__(self):
         super().__init__(nInputPorts=1, inputType="vtkPolyData", nOutputPorts=1,
                          outputType="vtkMultiBlockDataSet")
-        self._insertion = "walton"
-        self._degree = 3
-        self._tolerance = 0.0
-        self._control_points = 0
-        self._resolution = 0
-        self._jobs = 1
-        self.reconstruction = None  # the last core Model (this process's faces)
-
-    def SetInsertion(self, method):
-        self._set("_insertion", _check_choice(method, INSERT_METHODS, "Insertion"))
-
-    def GetInsertion(self):
-        return self._insertion
-
-    def SetDegree(self, degree):
-        self._set("_degree", _check_int(degree, "Degree", lo=1, hi=5))
-
-    def GetDegree(self):
-        return self._degree
-
-    def SetTolerance(self, tolerance):
-        self._set("_tolerance", _check_real(tolerance, "Tolerance", lo=0.0))
-
-    def GetTolerance(self):
-        return self._tolerance
-
-    def SetControlPoints(self, n):
-        self._set("_control_points", _check_int(n, "ControlPoints", lo=2, hi=256, allowed=(0,)))
-
-    def GetControlPoints(self):
-        return self._control_points
-
-    def SetResolution(self, n):
-        self._set("_resolution", _check_int(n, "Resolution", lo=0, hi=64))
-
-    def GetResolution(self):
-        return self._resolution
-
-    def SetJobs(self, n):
-        self._set("_jobs", _check_int(n, "Jobs", lo=1, hi=1024))
-
-    def GetJobs(self):
-        return self._jobs
+        self._init_options()
+        self.model = None  # the last core Model (this process's faces)
 
     def RequestData(self, request, in_info, out_info):
         inp = vtkPolyData.GetData(in_info[0], 0)
@@ -539,44 +525,41 @@ class FitFaces(_Algorithm):
         self._progress(1.0)
         return 1
 
-    def _jobs_here(self):
-        """Jobs, or 1 where spawned workers cannot start (inside the ParaView GUI the
+    def _jobs_here(self, jobs):
+        """``jobs``, or 1 where spawned workers cannot start (inside the ParaView GUI the
         interpreter is the paraview binary, which spawn would launch)."""
-        if self._jobs <= 1:
+        if jobs <= 1:
             return 1
         import multiprocessing.spawn as spawn
 
         exe = os.path.basename(spawn.get_executable() or "")
         if not exe.lower().startswith("python"):
-            self._warning(f"Jobs={self._jobs} needs a Python interpreter to spawn workers, "
+            self._warning(f"Jobs={jobs} needs a Python interpreter to spawn workers, "
                           f"but this process runs {exe!r}; fitting in one process "
                           "(multiprocessing.set_executable can name one).")
             return 1
-        return self._jobs
+        return jobs
 
     def _fit(self, inp, piece, pieces):
         from ..core.edges import edge_chains
         from ..core.model import fit_faces
 
         faces, mesh = convert.faces_from_polydata(inp)
-        tolerance = self._tolerance or None
-        control_points = self._control_points or None
-        kw = dict(insertion=self._insertion, degree=self._degree, tolerance=tolerance,
-                  control_points=control_points, jobs=self._jobs_here(),
-                  options=_partition_options(inp),
-                  progress=lambda f, text: self._progress(0.05 + 0.85 * f, text))
+        opts = self._fit_options(**_partition_options(inp))
+        opts = opts.replace(jobs=self._jobs_here(opts.jobs))
+        kw = dict(progress=lambda f, text: self._progress(0.05 + 0.85 * f, text))
         ids = [f.id for f in faces]
         if pieces > 1:
             # Edge curves from all faces, so that this share is fitted as in the whole.
-            chains = edge_chains(faces, tolerance=tolerance)
-            rec = fit_faces(faces[piece::pieces], mesh, chains=chains, **kw)
+            chains = edge_chains(faces, tolerance=opts.tolerance)
+            rec = fit_faces(faces[piece::pieces], mesh, opts, chains=chains, **kw)
         else:
-            rec = fit_faces(faces, mesh, **kw)
-        self.reconstruction = rec
+            rec = fit_faces(faces, mesh, opts, **kw)
+        self.model = rec
         for fr in rec.failed:
             self._error(f"face {fr.id}{_label(fr)}: fit failed: {fr.reason}")
         self._progress(0.9, "sampling")
-        mb = convert.fit_blocks(rec, samples=self._resolution or None, face_ids=ids)
+        mb = convert.fit_blocks(rec, face_ids=ids)
         # Which piece (the MPI rank, under pvbatch) fitted each face.
         for i in range(mb.GetNumberOfBlocks()):
             block = mb.GetBlock(i)
@@ -609,7 +592,7 @@ class STEPWriter(_Algorithm):
         self._schema = "ap214"
         self._units = "mm"
         self._written = None
-        self.reconstruction = None  # the core Model rebuilt from the blocks
+        self.model = None  # the core Model rebuilt from the blocks
         self.brep = None  # and its B-rep (meshcad_vtk.cad.brep.BRep)
 
     def SetFileName(self, name):
@@ -682,10 +665,10 @@ class STEPWriter(_Algorithm):
             self._status = 1
             return 1
         self._progress(0.0, "faces")
-        ok, rec = self._call(convert.reconstruction_from_blocks, mb)
+        ok, rec = self._call(convert.model_from_blocks, mb)
         if not ok:
             return 0
-        self.reconstruction = rec
+        self.model = rec
         failed_before = {fr.id for fr in rec.faces if not fr.ok}
         if len(failed_before) == len(rec.faces):
             self._error("no face was fitted, so there is no B-rep to write.")

@@ -6,12 +6,14 @@ correction (method.md "Surface fit"; paper sec. III.D, eq. 38-39).
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ...errors import InputError, ParametrizationError
 from .. import _checks
+from ..options import SMOOTHING
 from ..spline.bspline import BSplineSurface, clamped_knots, degree_pair, periodic_knots
 from ..topology.geometry import TriangleMesh, unwrap_periodic
 from ..spline.lsq import DENSE_UNKNOWNS, Rows, rows_at, spd_solve, structure
@@ -30,8 +32,6 @@ STALL_ROUNDS = 2
 STALL_GAIN = 0.9
 #: Most control points per direction.
 MAX_CONTROL_POINTS = 64
-#: Thin-plate weight relative to the data term (scale-free: both are quadratic in length).
-SMOOTHING = 1e-4
 #: Above this many points, the first net is tried on a seeded subsample of this size (least
 #: squares only): if the tolerance clearly rules it out, the growth step is taken from the
 #: sample's error without a pass over all the points.
@@ -214,13 +214,14 @@ def _validate(points, degree, size, tolerance, triangles):
         try:
             nu, nv = degree_pair(size)
         except InputError:
-            raise InputError(f"size must be an int or a pair of ints, got {size!r}.") from None
+            raise InputError(f"control_points must be an int or a pair of ints, got {size!r}.") from None
         if nu < ku + 1 or nv < kv + 1:
             raise InputError(
-                f"size {size} is too small for degree {(ku, kv)}: need at least "
+                f"control_points {size} is too small for degree {(ku, kv)}: need at least "
                 f"{ku + 1} x {kv + 1} control points.")
         if nu > 4 * MAX_CONTROL_POINTS or nv > 4 * MAX_CONTROL_POINTS:
-            raise InputError(f"size {size} is larger than {4 * MAX_CONTROL_POINTS} per direction.")
+            raise InputError(f"control_points {size} is larger than {4 * MAX_CONTROL_POINTS} per "
+                             "direction.")
         size = (nu, nv)
     if tolerance is not None and (isinstance(tolerance, (bool, str)) or np.ndim(tolerance) != 0):
         raise InputError(f"tolerance must be a positive length, got {tolerance!r}.")
@@ -413,70 +414,37 @@ def _lm_stage(prob, points, state, tolerance, iterations):
     return st, its
 
 
-def fit_surface(points, *, degree=3, size=None, tolerance=None, triangles=None,
-                parametrization=None, lm_iterations=8, smoothing=SMOOTHING, weights=None):
-    """Fit a B-spline surface to points.
+def _next_net(net, error, target, degree, n_cap):
+    """The next net to try: grown by the error's h^(k+1) rate (the B-spline approximation
+    order), by 1.2 to 2.5 times, within the cap."""
+    ratio = (error / target) ** (1.0 / (max(degree) + 1))
+    ratio = float(np.clip(1.05 * ratio, 1.2, 2.5))
+    return _cap((int(np.ceil(net[0] * ratio)), int(np.ceil(net[1] * ratio))), n_cap, degree)
 
-    Parameters
-    ----------
-    points : (n, 3) float
-        The face's points (mesh nodes, inserted points).
-    degree : int or (int, int), keyword-only
-        ``(ku, kv)``; default 3.
-    size : int or (int, int), optional
-        Control points per direction. None grows the net until the max deviation meets
-        ``tolerance`` (capped by the data and by 64 per direction).
-    tolerance : float, optional
-        Absolute, in the points' units. Default 1e-4 of the points' bounding-box diagonal.
-    triangles : (m, 3) int, optional
-        The face's triangulation over (a subset of) ``points``; enables the mesh
-        (harmonic) parametrization and the flip check. Points no triangle uses (inserted
-        points) get their parameters from the triangle they lie on.
-    parametrization : Parametrization, optional
-        A base to use instead of choosing one.
-    lm_iterations : int, optional
-        Levenberg-Marquardt iterations at most per net size (0: least squares with
-        parameter correction only).
-    smoothing : float, optional
-        Thin-plate weight relative to the data term.
-    weights : (n,) float, optional
-        Positive weight of each point in the least-squares and LM sums (default 1). The
-        B-rep gives its shared edge curves' samples a large weight, so the surface meets
-        the curves its edges are built on (a tight B-rep, not wide OCCT tolerances).
 
-    Returns
-    -------
-    BSplineSurface
-        With ``fit_report`` (:class:`FitReport`): foot-point parameters, distances,
-        status and reason.
-    """
-    t0 = time.perf_counter()
-    p, degree, size, tolerance, triangles = _validate(points, degree, size, tolerance, triangles)
-    if weights is not None:
-        weights = np.asarray(weights, dtype=float)
-        if weights.shape != (len(p),) or not np.all(np.isfinite(weights)) or np.any(weights <= 0):
-            raise InputError(f"weights must be {len(p)} positive finite numbers, one per point.")
-    diag = float(np.linalg.norm(p.max(0) - p.min(0)))
-    if diag == 0:
-        raise InputError("All points coincide: there is no surface to fit.")
-    if tolerance is None:
-        tolerance = DEFAULT_RELATIVE_TOLERANCE * diag
-    # Too few points for the requested degree: a plane patch, not an error.
-    ku, kv = degree
-    if len(p) < (ku + 1) * (kv + 1) and size is None:
-        return _plane_patch(p, tolerance, t0, f"only {len(p)} points: plane patch")
-    try:
-        base = parametrization if parametrization is not None else _base(p, triangles)
-    except ParametrizationError as exc:
-        surf = _plane_patch(p, tolerance, t0, f"no parametrization ({exc}): plane patch")
-        return surf
-    periodic_u = bool(base.periodic_u)
-    uv0 = base.uv
-    # Heavier points (edge-curve constraints) sit on the border only: they do not raise
-    # the cap on the net, which is what the face's own points can determine.
-    n_cap = len(p) if weights is None else int(np.count_nonzero(weights <= 1.0)) or len(p)
+@dataclass
+class _Growth:
+    """Where the growth of the net ended: the best state, and why it stopped."""
+
+    surf: object
+    uv: np.ndarray
+    d: np.ndarray
+    net: tuple
+    history: list
+    rounds: int
+    lm_iterations: int
+    stalled: bool
+    at_cap: bool
+
+
+def _grow(p, uv0, degree, periodic_u, aspect, *, size, tolerance, smoothing, weights,
+          lm_iterations, n_cap):
+    """Fit nets of growing size until the max distance at the points meets the target
+    (``TOLERANCE_MARGIN`` of the tolerance), the cap is reached or the growth stalls;
+    one net only when ``size`` is given. Keeps the best net seen."""
     history = []
-    net = size if size is not None else _cap(_start_net(n_cap, base.aspect, degree, periodic_u), n_cap, degree)
+    net = size if size is not None else _cap(_start_net(n_cap, aspect, degree, periodic_u),
+                                             n_cap, degree)
     target = TOLERANCE_MARGIN * tolerance
     best = None
     total_its = 0
@@ -485,24 +453,22 @@ def fit_surface(points, *, degree=3, size=None, tolerance=None, triangles=None,
         pick = np.sort(np.random.default_rng(0).choice(len(p), EXPLORE_SAMPLE, replace=False))
         explore = (p[pick], uv0[pick], None if weights is None else weights[pick])
     rounds = 0
-    stalls, stalled = 0, False
+    stalls, stalled, at_cap = 0, False, False
     for rounds in range(1, MAX_GROWTH_ROUNDS + 1):
         grown = _cap((int(np.ceil(net[0] * 1.25)), int(np.ceil(net[1] * 1.25))), n_cap, degree)
         at_cap = grown[0] <= net[0] and grown[1] <= net[1]
         if explore is not None and not at_cap and net[0] * net[1] <= EXPLORE_SAMPLE // 8:
             # A net whose least squares misses twice the target on a subsample is not the
             # answer (the full data would not even try LM on it): grow from the sample's
-            # error, as below. Only the first net: after it the growth rule is close.
+            # error. Only the first net: after it the growth rule is close.
             ps, uvs, ws = explore
             st = _least_squares_stage(_Problem(ps, net, degree, periodic_u, smoothing, ws), ps, uvs)
+            explore = None
             if st["d"].max() > 2.0 * target:
                 history.append({"net": tuple(net), "lsq_max": float(st["d"].max()),
                                 "lsq_rms": float(np.sqrt(np.mean(st["d"] ** 2))),
                                 "sample": len(ps)})
-                ratio = (st["d"].max() / target) ** (1.0 / (max(degree) + 1))
-                ratio = float(np.clip(1.05 * ratio, 1.2, 2.5))
-                net = _cap((int(np.ceil(net[0] * ratio)), int(np.ceil(net[1] * ratio))), n_cap, degree)
-                explore = None
+                net = _next_net(net, st["d"].max(), target, degree, n_cap)
                 continue
         explore = None
         prob = _Problem(p, net, degree, periodic_u, smoothing, weights)
@@ -535,29 +501,109 @@ def fit_surface(points, *, degree=3, size=None, tolerance=None, triangles=None,
         if stalls >= STALL_ROUNDS:
             stalled = True
             break
-        # Grow by the error's h^(k+1) rate (B-spline approximation order), with a floor.
-        ratio = (st["d"].max() / target) ** (1.0 / (max(degree) + 1))
-        ratio = float(np.clip(1.05 * ratio, 1.2, 2.5))
-        net = _cap((int(np.ceil(net[0] * ratio)), int(np.ceil(net[1] * ratio))), n_cap, degree)
+        net = _next_net(net, st["d"].max(), target, degree, n_cap)
     surf, uv, d, net = best
-    met = bool(d.max() <= tolerance)
-    status, reason = "ok", ""
-    if not met:
-        status = "tolerance_missed"
-        reason = (f"max deviation {d.max():.4g} exceeds tolerance {tolerance:.4g} "
-                  f"by {d.max() / tolerance:.3g}x at net {net[0]}x{net[1]}")
-        if size is None:
-            if stalled:
-                reason += (f" (growth stopped: {STALL_ROUNDS} larger nets did not lower the "
-                           f"error by {100 * (1 - STALL_GAIN):.0f}%)")
-            elif at_cap:
-                reason += (f" (growth stopped at the cap: {n_cap} points allow at most "
-                           f"{max(n_cap // 2, (ku + 1) * (kv + 1))} control points, and 64 per direction)")
-            else:
-                reason += f" (growth stopped after {rounds} rounds)"
+    return _Growth(surf, uv, d, net, history, rounds, total_its, stalled, at_cap)
+
+
+def _miss_reason(g, tolerance, size, n_cap, degree):
+    """Why a fit missed its tolerance: by how much, at what net, and why growth stopped."""
+    ku, kv = degree
+    d = g.d
+    reason = (f"max deviation {d.max():.4g} exceeds tolerance {tolerance:.4g} "
+              f"by {d.max() / tolerance:.3g}x at net {g.net[0]}x{g.net[1]}")
+    if size is None:
+        if g.stalled:
+            reason += (f" (growth stopped: {STALL_ROUNDS} larger nets did not lower the "
+                       f"error by {100 * (1 - STALL_GAIN):.0f}%)")
+        elif g.at_cap:
+            reason += (f" (growth stopped at the cap: {n_cap} points allow at most "
+                       f"{max(n_cap // 2, (ku + 1) * (kv + 1))} control points, and 64 per direction)")
+        else:
+            reason += f" (growth stopped after {g.rounds} rounds)"
+    return reason
+
+
+def fit_surface(points, *, degree=3, control_points=None, tolerance=None, triangles=None,
+                parametrization=None, lm_iterations=8, smoothing=SMOOTHING, weights=None,
+                size=None):
+    """Fit a B-spline surface to points.
+
+    Parameters
+    ----------
+    points : (n, 3) float
+        The face's points (mesh nodes, inserted points).
+    degree : int or (int, int), keyword-only
+        ``(ku, kv)``; default 3.
+    control_points : int or (int, int), optional
+        Control points per direction. None grows the net until the max deviation meets
+        ``tolerance`` (capped by the data and by 64 per direction).
+    tolerance : float, optional
+        Absolute, in the points' units. Default 1e-4 of the points' bounding-box diagonal.
+    triangles : (m, 3) int, optional
+        The face's triangulation over (a subset of) ``points``; enables the mesh
+        (harmonic) parametrization and the flip check. Points no triangle uses (inserted
+        points) get their parameters from the triangle they lie on.
+    parametrization : Parametrization, optional
+        A base to use instead of choosing one.
+    lm_iterations : int, optional
+        Levenberg-Marquardt iterations at most per net size (0: least squares with
+        parameter correction only).
+    smoothing : float, optional
+        Thin-plate weight relative to the data term.
+    weights : (n,) float, optional
+        Positive weight of each point in the least-squares and LM sums (default 1). The
+        B-rep gives its shared edge curves' samples a large weight, so the surface meets
+        the curves its edges are built on (a tight B-rep, not wide OCCT tolerances).
+    size : int or (int, int), optional
+        Deprecated name of ``control_points``.
+
+    Returns
+    -------
+    BSplineSurface
+        With ``fit_report`` (:class:`FitReport`): foot-point parameters, distances,
+        status and reason.
+    """
+    t0 = time.perf_counter()
+    if size is not None:
+        warnings.warn("fit_surface(size=...) is now control_points=...; size will go.",
+                      DeprecationWarning, stacklevel=2)
+        if control_points is not None:
+            raise InputError("Give control_points only (size is its old name), not both.")
+        control_points = size
+    p, degree, size, tolerance, triangles = _validate(points, degree, control_points, tolerance,
+                                                      triangles)
+    if weights is not None:
+        weights = np.asarray(weights, dtype=float)
+        if weights.shape != (len(p),) or not np.all(np.isfinite(weights)) or np.any(weights <= 0):
+            raise InputError(f"weights must be {len(p)} positive finite numbers, one per point.")
+    diag = float(np.linalg.norm(p.max(0) - p.min(0)))
+    if diag == 0:
+        raise InputError("All points coincide: there is no surface to fit.")
+    if tolerance is None:
+        tolerance = DEFAULT_RELATIVE_TOLERANCE * diag
+    # Too few points for the requested degree: a plane patch, not an error.
+    ku, kv = degree
+    if len(p) < (ku + 1) * (kv + 1) and size is None:
+        return _plane_patch(p, tolerance, t0, f"only {len(p)} points: plane patch")
+    try:
+        base = parametrization if parametrization is not None else _base(p, triangles)
+    except ParametrizationError as exc:
+        surf = _plane_patch(p, tolerance, t0, f"no parametrization ({exc}): plane patch")
+        return surf
+    # Heavier points (edge-curve constraints) sit on the border only: they do not raise
+    # the cap on the net, which is what the face's own points can determine.
+    n_cap = len(p) if weights is None else int(np.count_nonzero(weights <= 1.0)) or len(p)
+    g = _grow(p, base.uv, degree, bool(base.periodic_u), base.aspect, size=size,
+              tolerance=tolerance, smoothing=smoothing, weights=weights,
+              lm_iterations=lm_iterations, n_cap=n_cap)
+    met = bool(g.d.max() <= tolerance)
+    status, reason = ("ok", "") if met else (
+        "tolerance_missed", _miss_reason(g, tolerance, size, n_cap, degree))
+    surf = g.surf
     surf.fit_report = FitReport(
-        uv=uv, distances=d, max_dist=float(d.max()), mean_dist=float(d.mean()),
-        rms=float(np.sqrt(np.mean(d ** 2))), tolerance=float(tolerance), tolerance_met=met,
-        control_net=tuple(int(x) for x in net), base=base.kind, status=status, reason=reason,
-        history=history, seconds=time.perf_counter() - t0, lm_iterations=total_its)
+        uv=g.uv, distances=g.d, max_dist=float(g.d.max()), mean_dist=float(g.d.mean()),
+        rms=float(np.sqrt(np.mean(g.d ** 2))), tolerance=float(tolerance), tolerance_met=met,
+        control_net=tuple(int(x) for x in g.net), base=base.kind, status=status, reason=reason,
+        history=g.history, seconds=time.perf_counter() - t0, lm_iterations=g.lm_iterations)
     return surf

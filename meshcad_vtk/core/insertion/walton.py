@@ -37,6 +37,7 @@ import numpy as np
 
 from ...errors import InputError
 from .. import _checks
+from ..options import INSERTION
 from ..topology.boundary import MeshEdges
 from ..topology.geometry import unit_rows
 from ..topology.normals import vertex_normals
@@ -67,7 +68,7 @@ _PARALLEL_ANGLE = 5.0
 # Relative area below which a triangle is degenerate and evaluated flat.
 _DEGENERATE_AREA = 1e-12
 
-INSERT_METHODS = ("walton", "loop", "none")
+INSERT_METHODS = INSERTION
 
 
 def _net_index(e: int, s: int) -> int:
