@@ -2,18 +2,23 @@
 
 The public API::
 
+    reconstruct(source, options=None, **overrides) -> Reconstruction
+        # source: a file, an FEMesh or a VTK/pyvista dataset; options: FitOptions
+        # .faces .surfaces .report() .build_brep() .write_step(path) .write_vtm(path)
+        # .to_pyvista()
+    FitOptions(**options)                       # every option, its default and range
     read_fe(path, *, displacement=None, scale=1.0, step=None) -> FEMesh
-    faces_from_mesh(mesh, *, face_array=None, feature_angle=30.0, curvature_split=True) -> list[Face]
-    fit_surface(points, *, degree=3, size=None, tolerance=None, triangles=None) -> BSplineSurface
-    reconstruct(path, **options) -> Reconstruction   # .build_brep() .write_step(path) .to_vtk()
+    faces_from_mesh(mesh, *, face_array=None, feature_angle=30.0, curvature_split=True)
+    fit_surface(points, *, degree=3, control_points=None, tolerance=None, triangles=None)
 
 ``read_fe`` needs meshio and is imported on first use, so the numerical core
 (``meshcad_vtk.core``) loads with numpy and scipy alone.
 """
 
 from ._version import __version__
-from .core.spline.bspline import BSplineSurface
 from .core.fitting.fit import FitReport, fit_surface
+from .core.options import OPTIONS, FitOptions
+from .core.spline.bspline import BSplineSurface
 from .core.topology.mesh import FEMesh
 from .errors import (
     FieldError,
@@ -28,10 +33,10 @@ from .errors import (
 )
 
 __all__ = [
-    "__version__", "BSplineSurface", "FitReport", "fit_surface", "FEMesh", "read_fe",
-    "faces_from_mesh", "Face", "FieldError", "FitError", "InputError", "KernelError",
-    "MeshcadError", "MeshcadWarning", "MeshReadError", "MeshTopologyError",
-    "ParametrizationError", "reconstruct", "Reconstruction",
+    "__version__", "reconstruct", "Reconstruction", "FitOptions", "OPTIONS", "read_fe",
+    "faces_from_mesh", "Face", "fit_surface", "FitReport", "BSplineSurface", "FEMesh",
+    "FieldError", "FitError", "InputError", "KernelError", "MeshcadError", "MeshcadWarning",
+    "MeshReadError", "MeshTopologyError", "ParametrizationError",
 ]
 
 

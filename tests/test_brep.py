@@ -228,7 +228,26 @@ def test_a_face_the_kernel_cannot_build_is_reported_and_the_rest_written(tmp_pat
     assert count(read_step(step), "FACE") == 6
 
 
-def test_top_level_reconstruct():
+def test_reconstruct_takes_its_options_once_and_checks_them_first(tmp_path):
     import meshcad_vtk
+    from meshcad_vtk import FitOptions
+    from meshcad_vtk.errors import InputError
 
-    assert meshcad_vtk.reconstruct is reconstruct
+    # A typo fails before the (missing) file is read: options are checked first.
+    with pytest.raises(InputError, match="unknown option.*tolerence"):
+        meshcad_vtk.reconstruct(tmp_path / "missing.msh", tolerence=0.1)
+    with pytest.raises(InputError, match="degree \\+ 1 = 4"):
+        meshcad_vtk.reconstruct(tmp_path / "missing.msh", control_points=3)
+    path = os.path.join(DATA, "block_hole_ccx.frd")
+    # The options reach every face: a fixed net, in the report as given.
+    rec = meshcad_vtk.reconstruct(path, FitOptions(control_points=6, insertion="none"))
+    assert [f.surface.fit_report.control_net for f in rec.faces if f.ok] == \
+        [(6, 6)] * len([f for f in rec.faces if f.ok]) and rec.failed == []
+    assert all(f.inserted == 0 for f in rec.faces)
+    opts = rec.report()["options"]
+    assert opts["control_points"] == 6 and opts["insertion"] == "none"
+    assert opts == FitOptions(control_points=6, insertion="none").as_dict()
+    # Overrides win over the options object.
+    rec2 = meshcad_vtk.reconstruct(path, {"control_points": 6}, control_points=7)
+    assert {f.surface.fit_report.control_net for f in rec2.faces} == {(7, 7)}
+    assert rec.surfaces == [f.surface for f in rec.faces]

@@ -38,7 +38,7 @@ def test_occ_surface_evaluates_like_ours(periodic):
     else:
         pts = rng.random((500, 3))
         pts[:, 2] = 0.3 * np.sin(2 * pts[:, 0]) * np.cos(3 * pts[:, 1])
-        s = fit_surface(pts, size=(7, 9))
+        s = fit_surface(pts, control_points=(7, 9))
     g = to_occ_surface(s)
     assert g.IsUPeriodic() == periodic
     (u0, u1), (v0, v1) = s.domain

@@ -11,9 +11,6 @@ from meshcad_vtk import __version__
 from meshcad_vtk.cli import main
 from meshcad_vtk.errors import FitError
 
-REPORT_FACE_KEYS = {"id", "name", "points", "inserted", "control_net", "mean_dist", "mrms",
-                    "max_dist", "tolerance_met", "seconds", "status", "reason"}
-
 
 def box_mesh(n=4, size=(2.0, 1.0, 1.0)):
     """A structured tetrahedral box with a smooth displacement field U."""
@@ -58,11 +55,25 @@ def test_reconstruct_writes_samples_and_report(box_vtu, tmp_path, capsys):
     report = json.loads(rep.read_text())
     assert report["model"]["faces"] == 6 and report["model"]["faces_failed"] == 0
     assert report["displacement"] == "U"
+    # The figures against what the box gives by hand: 4 x 4 cells per side, so every face
+    # has 5 x 5 nodes and 32 triangles, and Walton adds one point per triangle.
+    pts, tets, u = box_mesh()
+    deformed = pts + u
     for face in report["faces"]:
-        assert REPORT_FACE_KEYS <= set(face)
-        assert face["status"] in ("ok", "tolerance_missed", "plane_fallback")
+        assert face["points"] == 25 and face["inserted"] == 32
+        assert face["status"] in ("ok", "tolerance_missed")
+        # Two-sided figures: the mean is below the larger RMS, which is below the max.
+        assert 0 <= face["mean_dist"] <= face["mrms"] <= face["max_dist"]
         # A box face bent by a quadratic field: the fit follows the mesh closely.
         assert face["max_dist"] < 1e-3
+        assert face["tolerance_met"] == (face["status"] == "ok")
+    # The deformed volume, from the tetrahedra themselves.
+    e = deformed[tets]
+    vol = np.einsum("ij,ij->i", e[:, 1] - e[:, 0],
+                    np.cross(e[:, 2] - e[:, 0], e[:, 3] - e[:, 0])).sum() / 6.0
+    assert report["model"]["mesh_volume"] == pytest.approx(vol, rel=1e-12)
+    assert report["model"]["diagonal"] == pytest.approx(np.linalg.norm(np.ptp(deformed, 0)))
+    assert report["options"]["insertion"] == "walton" and report["options"]["degree"] == 3
     m = meshio.read(out)
     assert set(m.point_data) >= {"deviation", "face_id"}
     assert set(np.unique(m.point_data["face_id"])) == {f["id"] for f in report["faces"]}

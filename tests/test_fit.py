@@ -164,8 +164,12 @@ def test_tiny_faces_fall_back_to_a_plane_patch(n):
 
 def test_fit_error_converges_at_the_spline_order():
     # Dense exact data: the error against net size falls like a power of h close to the
-    # cubic's approximation order. Measured here: RMS slope 3.3, max slope 3.0 (the ideal
-    # for a cubic is 4; random parameters and the plane base's distortion cost some).
+    # cubic's approximation order. Theory: h^4 for a cubic spline of a smooth function at
+    # exact parameters (de Boor). Here the parameters are the plane base's, whose
+    # distortion and the random sampling add an O(h^3)-ish parameter error, so the bar is
+    # the measured rate with a margin (measured: RMS slope 3.3, max slope 3.0), not 4: it
+    # catches a fit that loses an order (a broken basis or normal equations), which 4
+    # would flag for a reason that is not a bug.
     rng = np.random.default_rng(11)
     st = rng.random((6000, 2))
     pts = wave(st[:, 0], st[:, 1])

@@ -4,7 +4,7 @@ closest-point queries behind them."""
 import numpy as np
 import pytest
 
-from meshcad_vtk.core.spline.bspline import BSplineSurface, clamped_knots
+from meshcad_vtk.core.spline.bspline import BSplineSurface
 from meshcad_vtk.core.topology.geometry import TriangleMesh, closest_point_on_triangles
 from meshcad_vtk.core.fitting.metrics import deviation, lattice, subtriangle_rule
 

@@ -8,10 +8,8 @@ that test runs only with MESHCAD_REGEN=1.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
-import os
 import subprocess
 import sys
 from pathlib import Path

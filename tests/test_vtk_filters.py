@@ -100,20 +100,44 @@ def test_face_count_and_step_match_the_command_line(run):
     assert run["writer"].brep.valid
 
 
-def test_deviations_equal_the_librarys(run):
-    rec = run["rec"]
-    for (name, block, d), fr in zip(blocks(run["mb"]), rec.faces):
+def _point_triangle_distance(p, a, b, c):
+    """Distance of each point p (q, 3) to each triangle (a, b, c) (m, 3): (q, m), by the
+    textbook route (the plane, else the nearest of the three edges), independent of the
+    library's closest-point code."""
+    n = np.cross(b - a, c - a)
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    d = p[:, None, :] - a[None]
+    h = np.einsum("qmi,mi->qm", d, n)
+    foot = p[:, None, :] - h[..., None] * n[None]
+    inside = np.ones(h.shape, dtype=bool)
+    for x, y in ((a, b), (b, c), (c, a)):
+        inside &= np.einsum("qmi,mi->qm", np.cross(y - x, foot - x[None]), n) >= 0
+    best = np.where(inside, np.abs(h), np.inf)
+    for x, y in ((a, b), (b, c), (c, a)):
+        e = y - x
+        s = np.clip(np.einsum("qmi,mi->qm", p[:, None, :] - x[None], e) / np.einsum("mi,mi->m", e, e), 0, 1)
+        best = np.minimum(best, np.linalg.norm(p[:, None, :] - (x[None] + s[..., None] * e[None]), axis=2))
+    return best
+
+
+def test_deviation_colours_are_distances_to_the_face_mesh(run):
+    """The point array ``deviation`` of each block, against the distance of its samples
+    to the face's own triangles computed here; the block's figures bound it."""
+    rng = np.random.default_rng(0)
+    for (name, block, d), fr in zip(blocks(run["mb"]), run["rec"].faces):
         assert d["status"] == fr.status and int(d["face_id"][0]) == fr.id
         assert (d["name"] or None) == fr.name
-        for key in ("mean_dist", "mrms", "max_dist"):
-            np.testing.assert_allclose(d[key][0], getattr(fr.deviation, key), rtol=1e-12, atol=0)
         dev = vtk_to_numpy(block.GetPointData().GetArray("deviation"))
         fid = vtk_to_numpy(block.GetPointData().GetArray("face_id"))
         assert len(dev) == block.GetNumberOfPoints() > 0 and np.all(fid == fr.id)
-        # The colours are distances to the face's mesh, within its two-sided maximum.
-        assert np.all(dev >= 0) and dev.max() <= fr.deviation.max_dist * (1 + 1e-9)
-        np.testing.assert_array_equal(d["control_points"].reshape(fr.surface.control_points.shape),
-                                      fr.surface.control_points)
+        pts = vtk_to_numpy(block.GetPoints().GetData())
+        fp = d["face_points"].reshape(-1, 3)
+        ft = d["face_triangles"].reshape(-1, 3).astype(int)
+        pick = rng.choice(len(pts), min(150, len(pts)), replace=False)
+        want = _point_triangle_distance(pts[pick], fp[ft[:, 0]], fp[ft[:, 1]], fp[ft[:, 2]]).min(1)
+        np.testing.assert_allclose(dev[pick], want, rtol=1e-9, atol=1e-12 * run["rec"].mesh.diagonal)
+        # The two-sided max covers every sample's distance.
+        assert dev.max() <= d["max_dist"][0] * (1 + 1e-9)
 
 
 def test_boundary_faces_output(run):

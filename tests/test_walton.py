@@ -220,7 +220,11 @@ def test_centroid_much_closer_to_sphere_than_flat_centroid():
     patch_err = radial_error(c)
     flat_err = radial_error(pts[tri].mean(axis=1))
     np.testing.assert_allclose(flat_err, 2.75e-2, rtol=1e-12)
-    np.testing.assert_allclose(patch_err, 1.33e-4, rtol=0.02)  # method.md: 1.3e-4
+    # method.md's own figure for this configuration (two triangles on the unit sphere,
+    # exact normals): a deterministic value, not a bound, so it is pinned (2%) to catch a
+    # change of pairing or border handling. Theory gives only its order, h^4 against the
+    # flat centroid's h^2 (test_exact_normals_converge_at_least_cubically).
+    np.testing.assert_allclose(patch_err, 1.33e-4, rtol=0.02)
     assert np.all(patch_err < flat_err / 50)
 
 
@@ -256,7 +260,10 @@ def shrinking_triangle_errors(surface, err, point, hs):
 def test_exact_normals_converge_at_least_cubically(surface, err):
     hs = 0.4 / 2.0 ** np.arange(5)
     patch, flat = shrinking_triangle_errors(surface, err, (0.9, 0.3), hs)
-    assert slope(hs, patch) >= 3.0  # measured 4.0 (method.md: about h^4)
+    # Theory (method.md): about h^4 with exact normals; measured 4.0. The bar is 3, the
+    # order the method.md properties demand ("h^3 or faster"), so that the test states
+    # the property rather than this machine's figure.
+    assert slope(hs, patch) >= 3.0
     assert 1.8 < slope(hs, flat) < 2.2
     assert np.all(patch < flat / 20)
 

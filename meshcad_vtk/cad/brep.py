@@ -292,104 +292,154 @@ def _seam_edge(b, gsurf, surface, u_seam, va_vertex, vb_vertex, pa, pb):
     return e
 
 
-def _make_face(b, face, surface, uv, floops):
-    """One trimmed face with its pcurves; raises KernelError with the reason."""
-    from scipy.interpolate import make_interp_spline
+def _flipped(pcs):
+    """A loop's pieces walked the other way."""
+    return [type(p)(p.chain, p.index, not p.reversed) for p in reversed(pcs)]
 
-    from OCP.BRep import BRep_Tool
-    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace
-    from OCP.ShapeFix import ShapeFix_Edge
-    from OCP.TopAbs import TopAbs_EDGE
-    from OCP.TopExp import TopExp_Explorer
-    from OCP.TopLoc import TopLoc_Location
-    from OCP.TopoDS import TopoDS
 
-    from ..core.topology.geometry import unwrap_periodic
+def _place(b, pcs, surface, node_uv, periodic, u_start=None, centre=None):
+    """Pcurves of a loop's pieces, shifted by whole periods so the loop is continuous in
+    (u, v) from u_start (or centred in the seam's period): [(piece, t, uv), ...]."""
+    out = []
+    cur = u_start
+    for pc in pcs:
+        t, q = _piece_uv(b, pc, surface, node_uv, periodic)
+        if periodic:
+            first = q[-1, 0] if pc.reversed else q[0, 0]
+            ref = cur if cur is not None else first
+            q[:, 0] += np.round(ref - first)
+            cur = q[0, 0] if pc.reversed else q[-1, 0]
+        out.append((pc, t, q))
+    if periodic and u_start is not None and out:
+        # Both ends of a loop around the tube lie on the seam: snap them onto it in
+        # (u, v) (the 3-D gap is within the vertex tolerance), else the wire has a 2-D gap
+        # there and OCCT cannot orient the face.
+        pc, _, q = out[0]
+        q[-1 if pc.reversed else 0, 0] = u_start
+        pc, _, q = out[-1]
+        end = q[0, 0] if pc.reversed else q[-1, 0]
+        q[0 if pc.reversed else -1, 0] = u_start + np.round(end - u_start)
+    if periodic and centre is not None:
+        mean = np.mean(np.concatenate([q[:, 0] for _, _, q in out]))
+        k = np.floor(mean - centre)
+        for _, _, q in out:
+            q[:, 0] -= k
+    return out
 
-    if not floops.loops:
-        raise KernelError("the face has no border (a closed surface such as a sphere); "
-                          "split it with a face tag.")
-    gsurf = to_occ_surface(surface)
+
+def _wire_parts(b, face, surface, uv, floops, gsurf):
+    """The pcurves of every wire of a face, in OCCT's order (outer counter-clockwise in
+    (u, v), holes clockwise; on a tube the two loops joined by the seam, both ways).
+
+    Returns
+    -------
+    wire_parts : list of list
+        Per wire: (piece, t, uv) items, and "seam+" / "seam-" where the seam is used.
+    seam_edge : TopoDS_Edge or None
+    """
     periodic = bool(surface.periodic[0])
     sense = _orientation_in_uv(face, uv, periodic)
     # The face's fitted (u, v) by Boundary point index (chains hold Boundary indices).
     node_uv = np.full((int(face.vertex_index.max()) + 1, 2), np.nan)
     node_uv[face.vertex_index] = uv
-    loc = TopLoc_Location()
 
-    def flipped(pcs):
-        return [type(p)(p.chain, p.index, not p.reversed) for p in reversed(pcs)]
+    def place(pcs, **kw):
+        return _place(b, pcs, surface, node_uv, periodic, **kw)
 
-    def place(pcs, u_start=None, centre=None):
-        """Pcurves of a loop's pieces, shifted by whole periods so the loop is
-        continuous in (u, v) from u_start (or centred in the seam's period)."""
-        out = []
-        cur = u_start
-        for pc in pcs:
-            t, q = _piece_uv(b, pc, surface, node_uv, periodic)
-            if periodic:
-                first = q[-1, 0] if pc.reversed else q[0, 0]
-                ref = cur if cur is not None else first
-                q[:, 0] += np.round(ref - first)
-                cur = q[0, 0] if pc.reversed else q[-1, 0]
-            out.append((pc, t, q))
-        if periodic and u_start is not None and out:
-            # Both ends of a loop around the tube lie on the seam: snap them onto it in
-            # (u, v) (the 3-D gap is within the vertex tolerance), else the wire has a
-            # 2-D gap there and OCCT cannot orient the face.
-            pc, _, q = out[0]
-            q[-1 if pc.reversed else 0, 0] = u_start
-            pc, _, q = out[-1]
-            end = q[0, 0] if pc.reversed else q[-1, 0]
-            q[0 if pc.reversed else -1, 0] = u_start + np.round(end - u_start)
-        if periodic and centre is not None:
-            mean = np.mean(np.concatenate([q[:, 0] for _, _, q in out]))
-            k = np.floor(mean - centre)
-            for _, _, q in out:
-                q[:, 0] -= k
-        return out
-
-    wire_parts = []  # per wire: list of (piece, t, uv) and seam markers
+    wire_parts = []
     wrapping = [i for i, w in enumerate(floops.wraps) if w]
     seam_edge = None
-    if periodic and wrapping:
-        if len(wrapping) != 2:
-            raise KernelError(f"{len(wrapping)} loops go around the periodic surface; "
-                              "only tubes (two) are supported.")
-        # After orientation (face on the left in uv) the loop running +u is the bottom.
-        signed = {i: floops.wraps[i] * sense for i in wrapping}
-        if sorted(signed.values()) != [-1, 1]:
-            raise KernelError("the two loops around the tube run the same way.")
-        bottom = next(i for i in wrapping if signed[i] == 1)
-        top = next(i for i in wrapping if signed[i] == -1)
-
-        def seq(i):
-            pcs = floops.loops[i]
-            # Reversed, a loop still starts at its seam vertex (where it used to end).
-            return flipped(pcs) if sense < 0 else list(pcs)
-
-        bot, tp = seq(bottom), seq(top)
-
-        def start_vertex(pcs):
-            p = pcs[0]
-            ch = b.plan.chains[p.chain]
-            t0, t1 = b.plan.piece_range(p)
-            t = t1 if p.reversed else t0
-            return b.chain_vertex(ch, t), ch.curve.evaluate([t % 1.0 if ch.closed else t])[0]
-
-        va, pa = start_vertex(bot)
-        vb, pb = start_vertex(tp)
-        seam_edge = _seam_edge(b, gsurf, surface, floops.seam, va, vb, pa, pb)
-        wire_parts.append(place(bot, u_start=floops.seam) + ["seam+"]
-                          + place(tp, u_start=floops.seam + 1.0) + ["seam-"])
-        for i, pcs in enumerate(floops.loops):
-            if i not in wrapping:
-                wire_parts.append(place(seq(i), centre=floops.seam))
-    else:
+    if not (periodic and wrapping):
         for i, (pcs, lp) in enumerate(zip(floops.loops, face.loops)):
             # OCCT: the outer wire runs counter-clockwise in (u, v), holes clockwise.
             ccw = _signed_area(uv[lp]) > 0
-            wire_parts.append(place(list(pcs) if ccw == (i == 0) else flipped(pcs)))
+            wire_parts.append(place(list(pcs) if ccw == (i == 0) else _flipped(pcs)))
+        return wire_parts, seam_edge
+    if len(wrapping) != 2:
+        raise KernelError(f"{len(wrapping)} loops go around the periodic surface; "
+                          "only tubes (two) are supported.")
+    # After orientation (face on the left in uv) the loop running +u is the bottom.
+    signed = {i: floops.wraps[i] * sense for i in wrapping}
+    if sorted(signed.values()) != [-1, 1]:
+        raise KernelError("the two loops around the tube run the same way.")
+    bottom = next(i for i in wrapping if signed[i] == 1)
+    top = next(i for i in wrapping if signed[i] == -1)
+
+    def seq(i):
+        pcs = floops.loops[i]
+        # Reversed, a loop still starts at its seam vertex (where it used to end).
+        return _flipped(pcs) if sense < 0 else list(pcs)
+
+    def start_vertex(pcs):
+        p = pcs[0]
+        ch = b.plan.chains[p.chain]
+        t0, t1 = b.plan.piece_range(p)
+        t = t1 if p.reversed else t0
+        return b.chain_vertex(ch, t), ch.curve.evaluate([t % 1.0 if ch.closed else t])[0]
+
+    bot, tp = seq(bottom), seq(top)
+    va, pa = start_vertex(bot)
+    vb, pb = start_vertex(tp)
+    seam_edge = _seam_edge(b, gsurf, surface, floops.seam, va, vb, pa, pb)
+    wire_parts.append(place(bot, u_start=floops.seam) + ["seam+"]
+                      + place(tp, u_start=floops.seam + 1.0) + ["seam-"])
+    for i in range(len(floops.loops)):
+        if i not in wrapping:
+            wire_parts.append(place(seq(i), centre=floops.seam))
+    return wire_parts, seam_edge
+
+
+def _same_parameter(b, occ_face):
+    """Each edge's tolerance becomes the true distance between its 3-D curve and its
+    pcurves (what the report calls edge tolerance); KernelError where OCCT cannot."""
+    from OCP.BRep import BRep_Tool
+    from OCP.ShapeFix import ShapeFix_Edge
+    from OCP.TopAbs import TopAbs_EDGE
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    fix_edge = ShapeFix_Edge()
+    exp = TopExp_Explorer(occ_face, TopAbs_EDGE)
+    while exp.More():
+        fix_edge.FixSameParameter(TopoDS.Edge_s(exp.Current()), occ_face, b.precision)
+        if not BRep_Tool.SameParameter_s(TopoDS.Edge_s(exp.Current())):
+            raise KernelError("ShapeFix_Edge::FixSameParameter could not make an edge "
+                              "same-parameter on this face.")
+        exp.Next()
+
+
+def _outward(face, surface, uv, occ_face):
+    """The face, reversed if its surface normal runs against the mesh's triangles."""
+    from OCP.TopoDS import TopoDS
+
+    from ..core.topology.geometry import unwrap_periodic
+
+    periodic = bool(surface.periodic[0])
+    p, t = face.points, face.triangles
+    n_mesh = np.cross(p[t[:, 1]] - p[t[:, 0]], p[t[:, 2]] - p[t[:, 0]])
+    c = unwrap_periodic(uv[t], periodic).mean(axis=1)
+    if periodic:
+        c[:, 0] = np.mod(c[:, 0], 1.0)
+    n_surf = surface.normals(c[:, 0], c[:, 1])
+    if float(np.sum(np.einsum("ij,ij->i", n_surf, n_mesh))) < 0:
+        return TopoDS.Face_s(occ_face.Reversed())
+    return occ_face
+
+
+def _make_face(b, face, surface, uv, floops):
+    """One trimmed face with its pcurves; raises KernelError with the reason."""
+    from scipy.interpolate import make_interp_spline
+
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace
+    from OCP.TopLoc import TopLoc_Location
+    from OCP.TopoDS import TopoDS
+
+    if not floops.loops:
+        raise KernelError("the face has no border (a closed surface such as a sphere); "
+                          "split it with a face tag.")
+    gsurf = to_occ_surface(surface)
+    wire_parts, seam_edge = _wire_parts(b, face, surface, uv, floops, gsurf)
+    loc = TopLoc_Location()
     wires = []
     for parts in wire_parts:
         edges = []
@@ -411,26 +461,8 @@ def _make_face(b, face, surface, uv, floops):
     if not mk.IsDone():
         raise KernelError(f"BRepBuilderAPI_MakeFace failed (error {mk.Error()}).")
     occ_face = mk.Face()
-    # Same parameter: each edge's tolerance becomes the true distance between its 3-D
-    # curve and its pcurves (what the report calls edge tolerance).
-    fix_edge = ShapeFix_Edge()
-    exp = TopExp_Explorer(occ_face, TopAbs_EDGE)
-    while exp.More():
-        fix_edge.FixSameParameter(TopoDS.Edge_s(exp.Current()), occ_face, b.precision)
-        if not BRep_Tool.SameParameter_s(TopoDS.Edge_s(exp.Current())):
-            raise KernelError("ShapeFix_Edge::FixSameParameter could not make an edge "
-                              "same-parameter on this face.")
-        exp.Next()
-    # Outward: the surface normal against the mesh's triangle normals.
-    p, t = face.points, face.triangles
-    n_mesh = np.cross(p[t[:, 1]] - p[t[:, 0]], p[t[:, 2]] - p[t[:, 0]])
-    c = unwrap_periodic(uv[t], periodic).mean(axis=1)
-    if periodic:
-        c[:, 0] = np.mod(c[:, 0], 1.0)
-    n_surf = surface.normals(c[:, 0], c[:, 1])
-    if float(np.sum(np.einsum("ij,ij->i", n_surf, n_mesh))) < 0:
-        occ_face = TopoDS.Face_s(occ_face.Reversed())
-    return occ_face
+    _same_parameter(b, occ_face)
+    return _outward(face, surface, uv, occ_face)
 
 
 def build_brep(items, plan, *, precision):

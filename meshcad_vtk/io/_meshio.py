@@ -8,13 +8,15 @@ through :mod:`._abaqus` first, which leaves out what meshio's reader cannot take
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, field
+from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 
 import meshio
 import numpy as np
 from meshio._mesh import topological_dimension
 
+from ..core.topology.mesh import MeshData
 from ..errors import MeshcadError, MeshcadWarning, MeshReadError
 from . import _abaqus
 
@@ -39,16 +41,13 @@ class Block:
     dim: int | None
 
 
-@dataclass
-class RawMesh:
-    """What meshio read, before filtering: per-block lists as meshio gives them."""
+@dataclass(kw_only=True)
+class RawMesh(MeshData):
+    """What a reader read, before filtering: per-block lists as meshio gives them (the
+    data by name, then a list with one entry per block)."""
 
     points: np.ndarray
     blocks: list
-    point_data: dict = field(default_factory=dict)
-    cell_data: dict = field(default_factory=dict)
-    cell_sets: dict = field(default_factory=dict)
-    field_data: dict = field(default_factory=dict)
     time: float | None = None
 
 
@@ -96,26 +95,12 @@ def raw_from_cells(points, cells, point_data, cell_data, cell_sets=None, field_d
     )
 
 
-def read_meshio(path: Path) -> RawMesh:
-    """Read ``path`` with the meshio reader its extension selects.
-
-    Every failure inside meshio becomes a :class:`MeshReadError` naming the file, with the
-    original exception chained. What an Abaqus deck held that meshio cannot read (element
-    types, undefined set references) is left out with a
-    :class:`~meshcad_vtk.errors.MeshcadWarning`.
-    """
-    fmt, module = FORMATS[path.suffix.lower()]
-    notes = []
+@contextmanager
+def meshio_errors(path: Path, fmt: str, what: str = "file"):
+    """Every failure inside meshio as a :class:`MeshReadError` naming the file (the
+    original chained); ours pass through."""
     try:
-        if module == "abaqus":
-            mesh, cell_sets, notes = _abaqus.read(path)
-        else:
-            mesh = getattr(meshio, module).read(str(path))
-            cell_sets = mesh.cell_sets
-        raw = raw_from_cells(
-            mesh.points, mesh.cells, mesh.point_data, mesh.cell_data,
-            cell_sets, mesh.field_data,
-        )
+        yield
     except MeshcadError:
         raise
     except ImportError as exc:
@@ -126,9 +111,31 @@ def read_meshio(path: Path) -> RawMesh:
         ) from exc
     except Exception as exc:  # noqa: BLE001 -- meshio raises anything on a bad file
         raise MeshReadError(
-            f"{path}: not a readable {fmt} file ({describe(exc)}); it is corrupt, "
+            f"{path}: not a readable {fmt} {what} ({describe(exc)}); it is corrupt, "
             "truncated or not a mesh"
         ) from exc
+
+
+def read_meshio(path: Path) -> RawMesh:
+    """Read ``path`` with the meshio reader its extension selects.
+
+    Every failure inside meshio becomes a :class:`MeshReadError` naming the file, with the
+    original exception chained. What an Abaqus deck held that meshio cannot read (element
+    types, undefined set references) is left out with a
+    :class:`~meshcad_vtk.errors.MeshcadWarning`.
+    """
+    fmt, module = FORMATS[path.suffix.lower()]
+    notes = []
+    with meshio_errors(path, fmt):
+        if module == "abaqus":
+            mesh, cell_sets, notes = _abaqus.read(path)
+        else:
+            mesh = getattr(meshio, module).read(str(path))
+            cell_sets = mesh.cell_sets
+        raw = raw_from_cells(
+            mesh.points, mesh.cells, mesh.point_data, mesh.cell_data,
+            cell_sets, mesh.field_data,
+        )
     for note in notes:
         warnings.warn(f"{path}: {note}", MeshcadWarning, stacklevel=4)  # read_fe's caller
     return raw

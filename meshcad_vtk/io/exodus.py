@@ -383,6 +383,32 @@ def read_exodus(path: Path, step=None) -> RawMesh:
 
 
 def _read(nc, path: Path, step) -> RawMesh:
+    points, num_dim = _coordinates(nc, path)
+    n_steps = _dim(nc, "time_step")
+    k = resolve_step(step, max(n_steps, 1), path)
+    has_step = n_steps > 0
+    time = None
+    if has_step and "time_whole" in nc.variables:
+        t = _floats(nc.variables["time_whole"], k)
+        time = float(t) if np.isfinite(t) else None
+    blocks, counts, cell_sets, blk_ids = _element_blocks(nc, path)
+    n_elem_blocks = len(blocks)
+    block_id = [np.full(c, blk_ids[i], dtype=np.int64) for i, c in enumerate(counts)]
+    side_id = [np.full(c, -1, dtype=np.int64) for c in counts]
+    _side_sets(nc, path, blocks, counts, cell_sets, block_id, side_id)
+    cell_data = {BLOCK_ID: block_id}
+    if len(blocks) > n_elem_blocks:
+        cell_data[SIDE_SET_ID] = side_id
+    point_data = {}
+    if has_step:
+        cell_data.update(_element_variables(nc, k, blocks, counts, n_elem_blocks))
+        point_data = _nodal_variables(nc, path, k, num_dim)
+    return RawMesh(points=points, blocks=blocks, point_data=point_data, cell_data=cell_data,
+                   cell_sets=cell_sets, time=time)
+
+
+def _coordinates(nc, path):
+    """The nodal coordinates (n, num_dim) and num_dim."""
     if "num_nodes" not in nc.dimensions and "coord" not in nc.variables \
             and "coordx" not in nc.variables:
         raise MeshReadError(f"{path}: a netCDF file but not Exodus II (no num_nodes "
@@ -398,17 +424,13 @@ def _read(nc, path: Path, step) -> RawMesh:
         points = np.column_stack([_floats(nc.variables[a]) for a in axes])
     if points.shape[0] != n_nodes:
         raise MeshReadError(f"{path}: {points.shape[0]} coordinates for {n_nodes} nodes")
+    return points, num_dim
 
-    n_steps = _dim(nc, "time_step")
-    k = resolve_step(step, max(n_steps, 1), path)
-    has_step = n_steps > 0
-    time = None
-    if has_step and "time_whole" in nc.variables:
-        t = _floats(nc.variables["time_whole"], k)
-        time = float(t) if np.isfinite(t) else None
 
-    # Element blocks, in file order (connect1..connectN). meshio's writer stores its own
-    # (VTK) node order unpermuted, so its files are not renumbered.
+def _element_blocks(nc, path):
+    """The element blocks in file order (connect1..connectN), Exodus node order turned
+    into VTK's: (blocks, element counts, a cell set per block, block ids)."""
+    # meshio's writer stores its own (VTK) node order unpermuted: its files keep theirs.
     vtk_order = str(getattr(nc, "title", "")).startswith("Created by meshio")
     n_blk = _dim(nc, "num_el_blk")
     blk_ids = _ids(nc, "eb_prop1", n_blk)
@@ -437,20 +459,20 @@ def _read(nc, path: Path, step) -> RawMesh:
             conn = conn[:, perm]
         blocks.append(Block(meshio_type, conn, dim))
         counts.append(len(conn))
-    n_elem_blocks = len(blocks)
-
     cell_sets = {}
-    for i in range(n_elem_blocks):
+    for i in range(len(blocks)):
         name = blk_names[i] if i < len(blk_names) and blk_names[i] else f"block_{blk_ids[i]}"
         if name in cell_sets:  # names are not unique in every file; IDs should be
             name = f"{name}_block_{blk_ids[i]}"
-        per_block = [None] * n_elem_blocks
+        per_block = [None] * len(blocks)
         per_block[i] = np.arange(counts[i], dtype=np.int64)
         cell_sets[name] = per_block
-    block_id = [np.full(c, blk_ids[i], dtype=np.int64) for i, c in enumerate(counts)]
-    side_id = [np.full(c, -1, dtype=np.int64) for c in counts]
+    return blocks, counts, cell_sets, blk_ids
 
-    # Side sets -> linear facets of the volume elements (faces tags, as gmsh surfaces).
+
+def _side_sets(nc, path, blocks, counts, cell_sets, block_id, side_id):
+    """Side sets as linear facets of the volume elements (face tags, as gmsh surfaces):
+    appended to ``blocks``, with their cell sets and ids."""
     n_ss = _dim(nc, "num_side_sets")
     ss_ids = _ids(nc, "ss_prop1", n_ss)
     ss_names = _strings(nc, "ss_names")
@@ -489,35 +511,35 @@ def _read(nc, path: Path, step) -> RawMesh:
             cell_sets[name] = [np.arange(len(blocks[b].data), dtype=np.int64)
                                if b in members else None for b in range(len(blocks))]
 
-    cell_data = {BLOCK_ID: block_id}
-    if len(blocks) > n_elem_blocks:
-        cell_data[SIDE_SET_ID] = side_id
-    if has_step:
-        for j, name in enumerate(_strings(nc, "name_elem_var"), start=1):
-            per_block = []
-            for i, b in enumerate(blocks):
-                var = nc.variables.get(f"vals_elem_var{j}eb{i + 1}") \
-                    if i < n_elem_blocks else None
-                n = len(b.data) if np.ndim(b.data) == 2 else counts[i]
-                per_block.append(_floats(var, k) if var is not None else np.full(n, np.nan))
-            cell_data[name] = per_block
 
-    point_data = {}
+def _element_variables(nc, k, blocks, counts, n_elem_blocks):
+    """The element variables of step k, per block (NaN where a block has none)."""
+    cell_data = {}
+    for j, name in enumerate(_strings(nc, "name_elem_var"), start=1):
+        per_block = []
+        for i, b in enumerate(blocks):
+            var = nc.variables.get(f"vals_elem_var{j}eb{i + 1}") if i < n_elem_blocks else None
+            n = len(b.data) if np.ndim(b.data) == 2 else counts[i]
+            per_block.append(_floats(var, k) if var is not None else np.full(n, np.nan))
+        cell_data[name] = per_block
+    return cell_data
+
+
+def _nodal_variables(nc, path, k, num_dim):
+    """The nodal variables of step k, component triples joined."""
     names = _strings(nc, "name_nod_var")
-    if has_step and names:
-        values = []
-        for j, name in enumerate(names, start=1):
-            if f"vals_nod_var{j}" in nc.variables:
-                values.append(_floats(nc.variables[f"vals_nod_var{j}"], k))
-            elif "vals_nod_var" in nc.variables:  # older layout: (time, var, node)
-                values.append(_floats(nc.variables["vals_nod_var"], (k, j - 1)))
-            else:
-                raise MeshReadError(f"{path}: nodal variable {name!r} has no values "
-                                    f"(no vals_nod_var{j})")
-        point_data = assemble_components(names, values, num_dim)
-
-    return RawMesh(points=points, blocks=blocks, point_data=point_data, cell_data=cell_data,
-                   cell_sets=cell_sets, time=time)
+    if not names:
+        return {}
+    values = []
+    for j, name in enumerate(names, start=1):
+        if f"vals_nod_var{j}" in nc.variables:
+            values.append(_floats(nc.variables[f"vals_nod_var{j}"], k))
+        elif "vals_nod_var" in nc.variables:  # older layout: (time, var, node)
+            values.append(_floats(nc.variables["vals_nod_var"], (k, j - 1)))
+        else:
+            raise MeshReadError(f"{path}: nodal variable {name!r} has no values "
+                                f"(no vals_nod_var{j})")
+    return assemble_components(names, values, num_dim)
 
 
 def exodus_times(path: Path) -> list:

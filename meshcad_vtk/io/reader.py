@@ -10,7 +10,7 @@ import numpy as np
 from ..core.topology.mesh import FEMesh
 from ..errors import InputError, MeshReadError
 from . import _compact
-from ._fields import NO_DISPLACEMENT, apply_displacement, check_scale, pick_displacement
+from ._fields import apply_displacement, check_scale, pick_displacement
 from .formats import FORMATS, format_of
 from .xdmf import check_step
 
@@ -94,8 +94,7 @@ def time_steps(path) -> list:
     MeshReadError
         Missing, empty or unreadable file, or unknown extension.
     """
-    path = _check_path(path)
-    times = format_of(path).times(path)
+    times = _format_call(path, "times")
     if not times:
         return [0.0]
     return [float(k) if t is None else float(t) for k, t in enumerate(times)]
@@ -114,12 +113,17 @@ def point_fields(path) -> dict:
     Raises
     ------
     MeshReadError
-        Missing, empty or unreadable file, or unknown extension.
+        As :func:`time_steps`.
     """
-    path = _check_path(path)
-    fields = format_of(path).fields(path)
+    fields = _format_call(path, "fields")
     # meshio's bookkeeping (gmsh:dim_tags) is no field of the user's.
     return {k: v for k, v in fields.items() if not k.startswith("gmsh:")}
+
+
+def _format_call(path, what):
+    """The path checked, then its format's ``times`` or ``fields`` reader on it."""
+    path = _check_path(path)
+    return getattr(format_of(path), what)(path)
 
 
 def _check_path(path) -> Path:

@@ -9,7 +9,7 @@ from xml.etree import ElementTree as ET
 import meshio
 
 from ..errors import InputError, MeshcadError, MeshReadError
-from ._meshio import RawMesh, describe, raw_from_cells
+from ._meshio import RawMesh, describe, meshio_errors, raw_from_cells
 
 
 def check_step(step):
@@ -69,7 +69,7 @@ def read_time_series(path: Path, step: int | None) -> RawMesh:
     step : int or None
         0-based step index; negative counts from the end; None is the last step.
     """
-    try:
+    with meshio_errors(path, "XDMF", "time series"):
         with meshio.xdmf.TimeSeriesReader(str(path)) as reader:
             n_steps = reader.num_steps
             if n_steps == 0:
@@ -77,18 +77,6 @@ def read_time_series(path: Path, step: int | None) -> RawMesh:
             k = resolve_step(step, n_steps, path)
             points, cells = reader.read_points_cells()
             time, point_data, cell_data = reader.read_data(k)
-    except MeshcadError:
-        raise
-    except ImportError as exc:
-        raise MeshReadError(
-            f"{path}: reading XDMF needs the '{exc.name or 'h5py'}' package, which is "
-            "not installed (pip install h5py)"
-        ) from exc
-    except Exception as exc:  # noqa: BLE001 -- meshio raises anything on a bad file
-        raise MeshReadError(
-            f"{path}: not a readable XDMF time series ({describe(exc)}); the file or "
-            "its HDF5 data is corrupt, truncated or missing"
-        ) from exc
     return raw_from_cells(points, cells, point_data, cell_data, time=float(time))
 
 

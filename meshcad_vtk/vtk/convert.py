@@ -534,7 +534,7 @@ def _triangulate(pd):
 # --------------------------------------------------------------------------------------
 # Boundary <-> polydata
 # --------------------------------------------------------------------------------------
-@dataclass
+@dataclass(kw_only=True)
 class SurfaceMesh(FEMesh):
     """An :class:`FEMesh` of boundary triangles that remembers the whole model's
     bounding-box diagonal (which sets the B-rep precision)."""

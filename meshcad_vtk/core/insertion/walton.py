@@ -623,10 +623,8 @@ def insert_points(points, triangles, *, method="walton", level="centroid", norma
 
     Parameters
     ----------
-    points : (n, 3) float
-        Node coordinates.
-    triangles : (m, 3) int
-        Consistently oriented triangles of one face.
+    points, triangles
+        As :func:`walton_points`: the nodes (n, 3) and one face's triangles (m, 3).
     method : {'walton', 'loop', 'none'}, default: 'walton'
         ``'walton'``: :func:`walton_points` at ``level``. ``'loop'``: the vertices of one
         Loop subdivision step (the paper's baseline): the original nodes *moved* by the

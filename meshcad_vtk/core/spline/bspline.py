@@ -156,7 +156,19 @@ class BSplineSurface:
         ``(ku, kv)``.
     periodic : (bool, bool), keyword-only
         Periodic in u, in v. Default ``(False, False)``.
+
+    Attributes
+    ----------
+    control_points, knots, degree, periodic
+        As given (``degree`` and ``periodic`` as pairs).
+    fit_report : FitReport or None
+        What :func:`~meshcad_vtk.core.fitting.fit.fit_surface` did and how well it met
+        its tolerance (:class:`~meshcad_vtk.core.fitting.fit.FitReport`); None for a
+        surface made directly.
     """
+
+    #: Set by fit_surface (see Attributes).
+    fit_report = None
 
     def __init__(self, control_points, knots, degree, *, periodic=(False, False)):
         c = np.asarray(control_points, dtype=float)

@@ -26,7 +26,7 @@ from . import segment as _segment
 from .boundary import (Boundary, MeshEdges, border_cycles, boundary_surface, components,
                        unique_rows)
 from .mesh import SURFACE_CELLS, VOLUME_CELLS, FEMesh
-from ...errors import InputError, MeshcadWarning, MeshTopologyError
+from ...errors import InputError, MeshcadWarning
 
 __all__ = [
     "DEFAULT_FEATURE_ANGLE", "SHARP_TURN_DEG", "FREE_BORDER", "Face", "partition",

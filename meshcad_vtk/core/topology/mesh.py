@@ -14,9 +14,20 @@ VOLUME_CELLS = (
 SURFACE_CELLS = ("triangle", "triangle6", "triangle7", "quad", "quad8", "quad9")
 
 
-@dataclass
-class FEMesh:
-    """A (deformed) finite-element mesh as arrays.
+@dataclass(kw_only=True)
+class MeshData:
+    """What a mesh carries besides its points and cells: point and cell arrays, named
+    cell sets, field data. Shared by :class:`FEMesh` and the readers' raw meshes."""
+
+    point_data: dict = field(default_factory=dict)
+    cell_data: dict = field(default_factory=dict)
+    cell_sets: dict = field(default_factory=dict)
+    field_data: dict = field(default_factory=dict)
+
+
+@dataclass(kw_only=True)
+class FEMesh(MeshData):
+    """A (deformed) finite-element mesh as arrays (keyword arguments only).
 
     Attributes
     ----------
@@ -50,10 +61,6 @@ class FEMesh:
 
     points: np.ndarray
     cells: dict
-    cell_data: dict = field(default_factory=dict)
-    point_data: dict = field(default_factory=dict)
-    cell_sets: dict = field(default_factory=dict)
-    field_data: dict = field(default_factory=dict)
     source: str = ""
     reference_points: np.ndarray | None = None
     node_ids: np.ndarray | None = None

@@ -315,12 +315,9 @@ def curvature_split(points, triangles, regions, *, active=None, jump: float = CU
 
     Parameters
     ----------
-    points : (n, 3) float
-    triangles : (m, 3) int
-        Outward-oriented triangles.
-    regions : (m,) int
-        Region per triangle (for example from feature-angle growing). Regions never
-        merge; each is split into connected pieces of similar curvature.
+    points, triangles, regions
+        As :func:`curvature_features`; the regions (for example from feature-angle
+        growing) never merge, each is split into connected pieces of similar curvature.
     active : (m,) bool, optional
         Triangles whose regions may be split (others are returned as given, relabelled).
         default: all.
