@@ -184,8 +184,7 @@ class MeshcadBoundaryFaces(_filters.BoundaryFaces):
                   f'input_domain_name="cell_arrays" none_string="{AUTO}"><RequiredProperties>'
                   f'<Property name="Input" function="Input"/></RequiredProperties>'
                   f'</ArrayListDomain>')
-    @_doc("Integer cell array with a face id per surface cell. (auto): gmsh tags or "
-          "Abaqus sets when the mesh has them, else the feature angle.")
+    @_doc(f"{_OPT['face_array'].help} {AUTO}: {_OPT['face_array'].auto}.")
     def SetFaceArray(self, name):
         return super().SetFaceArray(_auto(name))
 

@@ -20,4 +20,4 @@ echo "== tests, venv: $(.venv/bin/python -c 'import numpy, scipy; print("numpy",
 .venv/bin/python -m pytest -q -p no:cacheprovider tests
 echo "== tests, Debian /usr/bin/python3: $(/usr/bin/python3 -c 'import numpy, scipy; print("numpy", numpy.__version__, "scipy", scipy.__version__)')"
 # OCP (cad/) is not in Debian's Python; its tests run in the venv above.
-/usr/bin/python3 -m pytest -q -p no:cacheprovider tests --ignore=tests/test_cad.py --ignore=tests/test_brep.py --ignore=tests/test_vtk_convert.py --ignore=tests/test_vtk_filters.py --ignore=tests/test_paraview.py
+/usr/bin/python3 -m pytest -q -p no:cacheprovider tests --ignore=tests/test_cad.py --ignore=tests/test_brep.py --ignore=tests/test_digests.py --ignore=tests/test_vtk_convert.py --ignore=tests/test_vtk_filters.py --ignore=tests/test_paraview.py

@@ -329,6 +329,28 @@ def test_panel_xml_proxies_and_menus(probe):
                 assert d["doc"], f"{name}.{prop} has no tooltip"
 
 
+def test_panel_xml_has_every_option_with_the_librarys_default(probe):
+    # Every option a filter carries is on its panel, its default the library's own.
+    from meshcad_vtk.core.options import OPTIONS
+    from meshcad_vtk.vtk import filters
+
+    for proxy, cls in (("MeshcadBoundaryFaces", filters.BoundaryFaces),
+                       ("MeshcadWaltonRefine", filters.WaltonRefine),
+                       ("MeshcadFitFaces", filters.FitFaces)):
+        props = probe["proxies"][proxy]["properties"]
+        defaults = probe["defaults"][proxy]
+        for name in cls.CARRIES:
+            opt = OPTIONS[name]
+            assert opt.vtk_name in props, (proxy, opt.vtk_name)
+            want = filters._to_vtk(opt, opt.default)
+            if opt.kind == "name":
+                want = "(auto)"
+            elif opt.kind == "bool":
+                want = int(want)
+            assert defaults[opt.vtk_name] == want, (proxy, opt.vtk_name)
+            assert OPTIONS[name].help.split(".")[0] in props[opt.vtk_name]["doc"], (proxy, name)
+
+
 def test_panel_xml_reader(probe):
     r = probe["proxies"]["MeshcadFEReader"]
     rf = [h for h in r["hints"] if h["tag"] == "ReaderFactory"]

@@ -16,13 +16,13 @@ Everything runs on arrays; Python loops are over faces, loops and chains only.
 from __future__ import annotations
 
 import math
-import numbers
 import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import segment as _segment
+from ..options import OPTIONS
 from .boundary import (Boundary, MeshEdges, border_cycles, boundary_surface, components,
                        unique_rows)
 from .mesh import SURFACE_CELLS, VOLUME_CELLS, FEMesh
@@ -34,7 +34,9 @@ __all__ = [
 ]
 
 #: Default dihedral angle (degrees) above which two triangles belong to different faces.
-DEFAULT_FEATURE_ANGLE = 30.0
+DEFAULT_FEATURE_ANGLE = OPTIONS["feature_angle"].default
+#: Default of the curvature split of untagged faces.
+DEFAULT_CURVATURE_SPLIT = OPTIONS["curvature_split"].default
 #: A vertex where a chain turns by more than this (degrees) is a corner.
 SHARP_TURN_DEG = 60.0
 #: Neighbour id of an unshared (free) border of a shell.
@@ -111,12 +113,8 @@ def _unit_normals(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
 
 
 def _check_feature_angle(feature_angle) -> float:
-    if (isinstance(feature_angle, bool) or not isinstance(feature_angle, numbers.Real)
-            or not math.isfinite(feature_angle) or not 0.0 < feature_angle < 180.0):
-        raise InputError(
-            f"feature_angle={feature_angle!r}: must be a number of degrees strictly between "
-            f"0 and 180 (default {DEFAULT_FEATURE_ANGLE}).")
-    return math.cos(math.radians(float(feature_angle)))
+    """The cosine of a valid feature angle (the option's own check)."""
+    return math.cos(math.radians(OPTIONS["feature_angle"].check(feature_angle)))
 
 
 # --------------------------------------------------------------------------------------
@@ -297,15 +295,10 @@ def _split_disconnected(labels: np.ndarray, edges: MeshEdges, names: dict) -> np
     return new_label[comp]
 
 
-def _check_flag(value, name: str) -> bool:
-    if not isinstance(value, (bool, np.bool_)):
-        raise InputError(f"{name}={value!r}: give True or False.")
-    return bool(value)
-
 
 def partition(boundary: Boundary, mesh: FEMesh, *, face_array: str | None = None,
               feature_angle: float = DEFAULT_FEATURE_ANGLE,
-              curvature_split: bool = True) -> tuple[np.ndarray, dict]:
+              curvature_split: bool = DEFAULT_CURVATURE_SPLIT) -> tuple[np.ndarray, dict]:
     """Label each boundary triangle with a face id.
 
     Tags, in order of preference: the integer cell array ``face_array`` on surface cells;
@@ -351,7 +344,7 @@ def partition(boundary: Boundary, mesh: FEMesh, *, face_array: str | None = None
         or only on volume cells (a body tag, not a face tag).
     """
     cos_feature = _check_feature_angle(feature_angle)
-    split = _check_flag(curvature_split, "curvature_split")
+    split = OPTIONS["curvature_split"].check(curvature_split)
     m = len(boundary.triangles)
     edges = MeshEdges(boundary.triangles, len(boundary.points))
     labels = np.full(m, -1, dtype=np.int64)
@@ -546,7 +539,7 @@ def build_faces(boundary: Boundary, labels: np.ndarray, names: dict | None = Non
 
 def faces_from_mesh(mesh: FEMesh, *, face_array: str | None = None,
                     feature_angle: float = DEFAULT_FEATURE_ANGLE,
-                    curvature_split: bool = True) -> list[Face]:
+                    curvature_split: bool = DEFAULT_CURVATURE_SPLIT) -> list[Face]:
     """Boundary, partition and faces of a mesh in one call.
 
     Parameters
