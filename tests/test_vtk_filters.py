@@ -377,6 +377,27 @@ def test_a_failing_face_is_a_vtk_error_naming_it(monkeypatch, vtk_messages, tmp_
 
 
 @pytest.mark.vtk_errors
+def test_an_unexpected_error_keeps_its_traceback(monkeypatch, vtk_messages):
+    # A bug (not a MeshcadError) reaches the user with where it happened, not only
+    # "returned failure".
+    import meshcad_vtk.core.topology.faces as faces_mod
+
+    def broken(*a, **k):
+        raise ZeroDivisionError("synthetic bug")
+
+    monkeypatch.setattr(faces_mod, "partition", broken)
+    reader = FEReader()
+    reader.SetFileName(FRD)
+    bf = BoundaryFaces()
+    bf.SetInputConnection(reader.GetOutputPort())
+    bf.Update()
+    errors = [e for e in vtk_messages.errors if "synthetic bug" in e]
+    assert len(errors) == 1
+    assert "unexpected ZeroDivisionError" in errors[0] and "Traceback" in errors[0]
+    assert "in broken" in errors[0]  # the frame that raised
+
+
+@pytest.mark.vtk_errors
 def test_a_bad_file_is_a_vtk_error_naming_it(tmp_path, vtk_messages):
     reader = FEReader()
     missing = str(tmp_path / "nothere.msh")
