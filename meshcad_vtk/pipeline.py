@@ -65,6 +65,7 @@ class Reconstruction(Model):
         """The JSON-ready report (schema in the README)."""
         ok = [f for f in self.faces if f.ok]
         worst = max((f.deviation.max_dist for f in ok if f.deviation), default=None)
+        worst_fit = max((f.deviation.fit_max_dist for f in ok if f.deviation), default=None)
         return {
             "tool": "meshcad",
             "version": __version__,
@@ -77,7 +78,9 @@ class Reconstruction(Model):
                 "fe_faces": len(self.faces),
                 "faces_ok": len(ok),
                 "faces_failed": len(self.faces) - len(ok),
-                "tolerance_missed": sum(1 for f in ok if not f.as_dict()["tolerance_met"]),
+                "tolerance_missed": sum(1 for f in ok if not f.tolerance_met),
+                "fit_max_dist": worst_fit,
+                "chordal_max_dist": worst,
                 "max_dist": worst,
                 "diagonal": self.mesh.diagonal,
             },
@@ -140,8 +143,9 @@ class Reconstruction(Model):
         out = []
         for name, p, t, arrays, fr in self.face_blocks(samples=samples):
             d = fr.as_dict()
-            meta = {k: d[k] for k in ("status", "reason", "mean_dist", "mrms", "max_dist")
-                    if d[k] is not None}
+            meta = {k: d[k] for k in ("status", "reason", "fit_mean_dist", "fit_mrms",
+                                      "fit_max_dist", "chordal_mean_dist", "chordal_mrms",
+                                      "chordal_max_dist") if d[k] is not None}
             out.append((name, polydata(p, t, point_data=arrays, field_data=meta)))
         return multiblock(out)
 

@@ -63,10 +63,18 @@ class FaceResult:
     def ok(self):
         return self.surface is not None
 
+    @property
+    def tolerance_met(self):
+        """The fit's error at the FE nodes within the tolerance (False when failed)."""
+        rep = getattr(self.surface, "fit_report", None)
+        if rep is None or self.deviation is None:
+            return False
+        return bool(self.deviation.fit_max_dist <= rep.tolerance)
+
     def as_dict(self):
         rep = getattr(self.surface, "fit_report", None)
         d = self.deviation
-        return {
+        out = {
             "id": int(self.id),
             "name": self.name,
             "points": int(self.points),
@@ -75,17 +83,25 @@ class FaceResult:
             "degree": list(self.surface.degree) if self.surface is not None else None,
             "periodic": list(self.surface.periodic) if self.surface is not None else None,
             "base": rep.base if rep else None,
-            "mean_dist": d.mean_dist if d else None,
-            "mrms": d.mrms if d else None,
-            "max_dist": d.max_dist if d else None,
-            "max_dist_rel": d.relative["max_dist"] if d else None,
+        }
+        figures = ("fit_mean_dist", "fit_mrms", "fit_max_dist", "chordal_mean_dist",
+                   "chordal_mrms", "chordal_max_dist")
+        dd = d.as_dict() if d else {}
+        out.update({k: dd.get(k) for k in figures})
+        out["fit_max_dist_rel"] = dd.get("fit_max_dist_rel")
+        out["chordal_max_dist_rel"] = dd.get("max_dist_rel")
+        # The names before the fit/chordal split, kept one release (chordal figures).
+        out.update({"mean_dist": dd.get("chordal_mean_dist"), "mrms": dd.get("chordal_mrms"),
+                    "max_dist": dd.get("chordal_max_dist"), "max_dist_rel": dd.get("max_dist_rel")})
+        out.update({
             "tolerance": rep.tolerance if rep else None,
-            "tolerance_met": bool(rep.tolerance_met) if rep else False,
+            "tolerance_met": self.tolerance_met,
             "max_edge_tolerance": self.max_edge_tolerance,
             "seconds": round(self.seconds, 4),
             "status": self.status,
             "reason": self.reason,
-        }
+        })
+        return out
 
 
 @dataclass
@@ -277,12 +293,26 @@ def fit_face(face, options, *, constraints=None):
         split = DEVIATION_SPLIT if len(face.triangles) <= DENSE_FACE else DEVIATION_SPLIT - 1
         fr.deviation = deviation(surf, face.points, face.triangles, uv=uv, samples=split)
         fr.surface = surf
-        fr.status, fr.reason = rep.status, rep.reason
+        fr.status, fr.reason = _status(rep, fr.deviation)
     except (MeshcadError, ValueError, RuntimeError, IndexError, np.linalg.LinAlgError) as exc:
         # A face that fails must not sink the model: report it and carry on.
         fr.status, fr.reason = "failed", f"{type(exc).__name__}: {exc}"
     fr.seconds = time.perf_counter() - t0
     return fr
+
+
+def _status(rep, dev):
+    """A fitted face's status and reason, judged on the FE nodes (which lie on the true
+    surface), not on the inserted points or the facets (which do not)."""
+    if rep.status == "plane_fallback":
+        return rep.status, rep.reason
+    if dev.fit_max_dist <= rep.tolerance:
+        return "ok", ""
+    nu, nv = rep.control_net
+    return "tolerance_missed", (
+        f"the surface is up to {dev.fit_max_dist:.4g} from the face's nodes, over the "
+        f"tolerance {rep.tolerance:.4g} by {dev.fit_max_dist / rep.tolerance:.3g}x at net "
+        f"{nu}x{nv} (the facets, with the mesh's chordal error: {dev.max_dist:.4g})")
 
 
 _BLAS_THREADS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")

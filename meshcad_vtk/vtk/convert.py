@@ -73,11 +73,15 @@ BLOCK_FIELDS = {
     "control_shape": "int64 (3,): nu, nv, 3", "periodic": "int64 (2,)",
     "uv": "float (n, 2): fitted parameters of the face's nodes",
     "control_net": "int64 (2,)", "base": "str", "tolerance": "float (1,)",
-    "tolerance_met": "int64 (1,)", "fit_max_dist": "float (1,)",
-    "fit_mean_dist": "float (1,)", "fit_rms": "float (1,)", "lm_iterations": "int64 (1,)",
+    "tolerance_met": "int64 (1,): the fit's error at the nodes within the tolerance",
+    "data_max_dist": "float (1,): fit_surface's figures at all the points it fitted",
+    "data_mean_dist": "float (1,)", "data_rms": "float (1,)", "lm_iterations": "int64 (1,)",
     "fit_seconds": "float (1,)",
-    # two-sided deviation against the face's mesh (absent when failed)
-    "mean_dist": "float (1,)", "mrms": "float (1,)", "max_dist": "float (1,)",
+    # the fit's error at the FE nodes, and the two-sided deviation against the facets
+    # (the mesh's chordal error included); absent when failed
+    "fit_mean_dist": "float (1,)", "fit_mrms": "float (1,)", "fit_max_dist": "float (1,)",
+    "mean_dist": "float (1,): chordal", "mrms": "float (1,): chordal",
+    "max_dist": "float (1,): chordal",
     "max_dist_rel": "float (1,)", "rms_to_surface": "float (1,)", "rms_to_mesh": "float (1,)",
     "diagonal": "float (1,): the face's bounding-box diagonal",
     "point_deviation": "float (n,): distance of each node to the surface",
@@ -708,14 +712,16 @@ def _face_fields(fr):
             "uv": np.asarray(rep.uv[: len(f.points)], float),
             "control_net": np.array(rep.control_net, i64), "base": str(rep.base),
             "tolerance": np.array([rep.tolerance]),
-            "tolerance_met": np.array([int(bool(rep.tolerance_met))], i64),
-            "fit_max_dist": np.array([rep.max_dist]), "fit_mean_dist": np.array([rep.mean_dist]),
-            "fit_rms": np.array([rep.rms]), "lm_iterations": np.array([rep.lm_iterations], i64),
+            "tolerance_met": np.array([int(fr.tolerance_met)], i64),
+            "data_max_dist": np.array([rep.max_dist]), "data_mean_dist": np.array([rep.mean_dist]),
+            "data_rms": np.array([rep.rms]), "lm_iterations": np.array([rep.lm_iterations], i64),
             "fit_seconds": np.array([rep.seconds]),
         })
     dev = fr.deviation
     if dev is not None and s is not None:
         d.update({
+            "fit_mean_dist": np.array([dev.fit_mean_dist]), "fit_mrms": np.array([dev.fit_mrms]),
+            "fit_max_dist": np.array([dev.fit_max_dist]),
             "mean_dist": np.array([dev.mean_dist]), "mrms": np.array([dev.mrms]),
             "max_dist": np.array([dev.max_dist]),
             "max_dist_rel": np.array([dev.relative["max_dist"]]),
@@ -905,8 +911,8 @@ def model_from_blocks(mb):
                                   periodic=tuple(bool(x) for x in np.ravel(d["periodic"])))
             surf.fit_report = FitReport(
                 uv=_as_2d(d["uv"], 2).astype(float), distances=np.zeros(0),
-                max_dist=_scalar(d, "fit_max_dist"), mean_dist=_scalar(d, "fit_mean_dist"),
-                rms=_scalar(d, "fit_rms"), tolerance=_scalar(d, "tolerance"),
+                max_dist=_scalar(d, "data_max_dist"), mean_dist=_scalar(d, "data_mean_dist"),
+                rms=_scalar(d, "data_rms"), tolerance=_scalar(d, "tolerance"),
                 tolerance_met=bool(_scalar(d, "tolerance_met", int)),
                 control_net=tuple(np.ravel(d["control_net"]).astype(int).tolist()),
                 base=d.get("base", ""), status=fr.status, reason=fr.reason,
@@ -917,7 +923,9 @@ def model_from_blocks(mb):
                     mean_dist=_scalar(d, "mean_dist"), mrms=_scalar(d, "mrms"),
                     max_dist=_scalar(d, "max_dist"), rms_to_surface=_scalar(d, "rms_to_surface"),
                     rms_to_mesh=_scalar(d, "rms_to_mesh"), diagonal=_scalar(d, "diagonal"),
-                    point_deviation=np.ravel(d["point_deviation"]).astype(float))
+                    point_deviation=np.ravel(d["point_deviation"]).astype(float),
+                    fit_mean_dist=_scalar(d, "fit_mean_dist"), fit_mrms=_scalar(d, "fit_mrms"),
+                    fit_max_dist=_scalar(d, "fit_max_dist"))
         results.append(fr)
     if not results:
         raise InputError("the multiblock holds no face.")

@@ -19,22 +19,31 @@ from ..topology.geometry import TriangleMesh, unwrap_periodic
 
 @dataclass
 class Deviation:
-    """Two-sided deviation of a surface S from a triangulated face S'.
+    """How far a surface S is from a face: from its FE nodes (the fit's error), and from
+    its facets both ways (which includes the mesh's own chordal error).
+
+    The FE nodes (and quadratic mid-side nodes) lie on the true surface; the facets
+    between them do not. So the node figures measure the fit, and the facet figures
+    the fit plus the mesh's chordal error (method.md, "Faces with holes, sparse faces").
 
     Attributes
     ----------
     mean_dist : float
-        Larger of the two area-weighted mean distances.
+        Larger of the two area-weighted mean distances to the facets (chordal).
     mrms : float
-        max(d_RMS(S', S), d_RMS(S, S')) (eq. 43).
+        max(d_RMS(S', S), d_RMS(S, S')) against the facets (eq. 43; chordal).
     max_dist : float
-        Two-sided Hausdorff distance (over the quadrature and vertex samples).
+        Two-sided Hausdorff distance to the facets (over the quadrature and vertex
+        samples; chordal).
     rms_to_surface, rms_to_mesh : float
         The two one-sided RMS figures.
     diagonal : float
         Bounding-box diagonal of the face, the scale of the relative figures.
     point_deviation : (n,) float
-        Distance of each mesh vertex to the surface (for colour maps).
+        Distance of each mesh vertex to the surface.
+    fit_mean_dist, fit_mrms, fit_max_dist : float
+        The nodes' distances to the surface: area-weighted (each node by a third of its
+        triangles' area) mean and RMS, and the max.
     """
 
     mean_dist: float
@@ -44,19 +53,39 @@ class Deviation:
     rms_to_mesh: float
     diagonal: float
     point_deviation: np.ndarray
+    fit_mean_dist: float = 0.0
+    fit_mrms: float = 0.0
+    fit_max_dist: float = 0.0
 
     @property
     def relative(self):
         """The figures divided by the bounding-box diagonal."""
         d = self.diagonal if self.diagonal > 0 else 1.0
-        return {"mean_dist": self.mean_dist / d, "mrms": self.mrms / d, "max_dist": self.max_dist / d}
+        return {"mean_dist": self.mean_dist / d, "mrms": self.mrms / d, "max_dist": self.max_dist / d,
+                "fit_max_dist": self.fit_max_dist / d}
 
     def as_dict(self):
-        out = {"mean_dist": self.mean_dist, "mrms": self.mrms, "max_dist": self.max_dist,
+        out = {"fit_mean_dist": self.fit_mean_dist, "fit_mrms": self.fit_mrms,
+               "fit_max_dist": self.fit_max_dist,
+               "chordal_mean_dist": self.mean_dist, "chordal_mrms": self.mrms,
+               "chordal_max_dist": self.max_dist,
                "rms_to_surface": self.rms_to_surface, "rms_to_mesh": self.rms_to_mesh,
                "diagonal": self.diagonal}
         out.update({k + "_rel": v for k, v in self.relative.items()})
         return out
+
+
+def node_figures(point_deviation, points, triangles):
+    """Area-weighted mean and RMS, and the max, of the nodes' distances (the lumped
+    weight of a node is a third of the area of its triangles)."""
+    corners = points[triangles]
+    area = 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0],
+                                         corners[:, 2] - corners[:, 0]), axis=1)
+    w = np.bincount(triangles.ravel(), np.repeat(area / 3.0, 3), minlength=len(points))
+    tot = max(float(w.sum()), 1e-300)
+    d = np.asarray(point_deviation, dtype=float)
+    return (float(np.sum(w * d) / tot), float(np.sqrt(np.sum(w * d * d) / tot)),
+            float(d.max()) if len(d) else 0.0)
 
 
 def subtriangle_rule(n):
@@ -184,6 +213,7 @@ def deviation(surface, points, triangles, *, uv=None, samples=3, diagonal=None):
     mean_to_mesh = float(np.sum(w_s * d_s) / tot_s)
     max_to_mesh = float(max(d_s.max(), d_e.max()))
 
+    fit_mean, fit_rms, fit_max = node_figures(d_v, points, triangles)
     return Deviation(
         mean_dist=max(mean_to_surface, mean_to_mesh),
         mrms=max(rms_to_surface, rms_to_mesh),
@@ -192,4 +222,5 @@ def deviation(surface, points, triangles, *, uv=None, samples=3, diagonal=None):
         rms_to_mesh=rms_to_mesh,
         diagonal=float(diagonal),
         point_deviation=d_v,
+        fit_mean_dist=fit_mean, fit_mrms=fit_rms, fit_max_dist=fit_max,
     )

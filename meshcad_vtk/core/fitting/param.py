@@ -23,9 +23,6 @@ from ..topology.normals import vertex_normals
 JUDGE_SAMPLE = 3000
 #: A base is rejected when more than this fraction of the face's area maps flipped.
 FLIP_TOLERANCE = 0.0
-#: A plane base below this distortion is a near-isometry: the face is flat, and the plane
-#: beats the annulus map of a flat ring (a washer).
-FLAT_DISTORTION = 1e-2
 
 
 @dataclass
@@ -329,13 +326,37 @@ def _border_corners(ring):
     return sorted(set(picks))
 
 
+def _fill_holes(points, triangles):
+    """A disk face with holes made a disk: every border loop but the longest (the outer
+    one, in 3-D) closed by a fan of triangles around a new vertex at its centroid.
+
+    Returns (points, triangles, number of holes); the face's own points come first.
+    """
+    n = len(points)
+    loops = _border_loops(triangles, n)
+    if len(loops) < 2:
+        return points, triangles, 0
+    length = [np.linalg.norm(points[np.roll(lp, -1)] - points[lp], axis=1).sum() for lp in loops]
+    outer = int(np.argmax(length))
+    holes = [lp for i, lp in enumerate(loops) if i != outer]
+    centres = np.array([points[lp].mean(0) for lp in holes])
+    fans = []
+    for k, lp in enumerate(holes):
+        # A border loop follows its triangles' orientation (edge a -> b belongs to a
+        # triangle): the fan uses each edge the other way, so the fill is consistent.
+        fans.append(np.column_stack([np.roll(lp, -1), lp, np.full(len(lp), n + k)]))
+    return np.vstack([points, centres]), np.vstack([triangles] + fans), len(holes)
+
+
 def harmonic_parametrization(points, triangles, *, corners=None):
     """Floater's mean-value map of a disk face onto the unit square.
 
     The border goes to the square's border by chord length, its four corners at the face's
     sharpest border turns (or ``corners``, border vertex ids); the
     interior solves the mean-value (Floater 2003) linear system, which cannot flip for a
-    convex target border.
+    convex target border. A face with holes (a plate around a hole) is mapped as the disk
+    its holes' fill makes of it (:func:`_fill_holes`): it is a disk with holes, not a
+    tube, and its trim curves leave the holes out (method.md, "Faces with holes").
     """
     if triangles is None or len(triangles) == 0:
         raise ParametrizationError("harmonic map needs triangles")
@@ -344,6 +365,12 @@ def harmonic_parametrization(points, triangles, *, corners=None):
     used[triangles.ravel()] = True
     if not used.all():
         raise ParametrizationError("points outside the triangulation")
+    filled_points, filled, holes = _fill_holes(points, triangles)
+    if holes:
+        par = harmonic_parametrization(filled_points, filled, corners=corners)
+        par.uv = par.uv[:n]
+        par.info["holes"] = holes
+        return par
     loop = _border_loop(triangles, n)
     # Orient the loop counter-clockwise in the best-fit plane.
     c, ax = pca_frame(points)
@@ -666,18 +693,11 @@ def annulus_parametrization(points, triangles):
 
 
 def _prefer(cand, best):
-    """Whether flip-free ``cand`` should replace the flip-free ``best`` so far."""
-    if best is None:
-        return True
-    if cand.periodic_u != best.periodic_u:
-        per, other = (cand, best) if cand.periodic_u else (best, cand)
-        # A periodic base (cylinder, annulus) is the only one for a closed (annular) face:
-        # prefer it. Except that a flat ring keeps its plane, an isometry, over the annulus
-        # map (the cylinder map refuses a flat face itself).
-        flat = (per.kind == "annulus" and other.kind == "plane"
-                and other.distortion < FLAT_DISTORTION)
-        return cand is (other if flat else per)
-    return cand.distortion < best.distortion
+    """Whether flip-free ``cand`` should replace the flip-free ``best`` so far: the lower
+    distortion wins, periodic or not. A tube wall is no height field over any plane, and
+    a plate around a hole maps to the plane (or its filled disk) with far less distortion
+    than to the annulus: the comparison sorts them (method.md, "Faces with holes")."""
+    return best is None or cand.distortion < best.distortion
 
 
 def parametrize(points, triangles=None, *, kinds=("plane", "cylinder", "harmonic", "annulus")):

@@ -37,8 +37,10 @@ __all__ = [
 DEFAULT_FEATURE_ANGLE = OPTIONS["feature_angle"].default
 #: Default of the curvature split of untagged faces.
 DEFAULT_CURVATURE_SPLIT = OPTIONS["curvature_split"].default
-#: A vertex where a chain turns by more than this (degrees) is a corner.
+#: A vertex where a chain turns by more than this (degrees), and by CORNER_CONTRAST times
+#: more than the nodes beside it, is a corner.
 SHARP_TURN_DEG = 60.0
+CORNER_CONTRAST = 2.0
 #: Neighbour id of an unshared (free) border of a shell.
 FREE_BORDER = -1
 
@@ -405,7 +407,15 @@ def _corner_mask(boundary: Boundary, edges: MeshEdges, labels: np.ndarray) -> np
     denom = np.linalg.norm(d1, axis=1) * np.linalg.norm(d2, axis=1)
     cos_interior = np.einsum("ij,ij->i", d1, d2) / np.maximum(denom, np.finfo(float).tiny)
     # Turn angle = 180 deg - interior angle.
-    sharp = cos_interior > math.cos(math.pi - math.radians(SHARP_TURN_DEG))
+    turn = np.pi - np.arccos(np.clip(cos_interior, -1.0, 1.0))
+    # A corner turns sharply where its neighbours along the chain do not: a coarse circle
+    # (a hole of six segments turns 60 degrees at every node) is a smooth curve, a
+    # polygon's corner stands out of straight sides. The neighbours' turns are 0 where
+    # they are chain ends themselves.
+    turn_at = np.zeros(n)
+    turn_at[v] = turn
+    beside = np.maximum(turn_at[other[first]], turn_at[other[first + 1]])
+    sharp = (turn > math.radians(SHARP_TURN_DEG)) & (turn > CORNER_CONTRAST * beside)
     corner[v[pair_change | sharp]] = True
 
     # Vertices touched by three or more faces.
