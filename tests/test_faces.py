@@ -317,8 +317,19 @@ def test_feature_angle_controls_segmentation():
     assert len(faces_from_mesh(mesh, feature_angle=30.0)) == 4
     assert len(faces_from_mesh(mesh, feature_angle=20.0)) == 2 + 2 * 16
     # Nearly flat everywhere allowed: the whole closed surface is one face without border.
-    (whole,) = faces_from_mesh(_tet_box(), feature_angle=100.0)
-    assert whole.closed and whole.loops == [] and whole.neighbours == {}
+    # The whole closed surface would be one face without a border, which no B-rep face
+    # can trim: it is cut in two across its longest axis, each half with one loop.
+    mesh = _tet_box()
+    with pytest.warns(MeshcadWarning, match="no border"):
+        halves = faces_from_mesh(mesh, feature_angle=100.0)
+    assert len(halves) == 2 and not any(f.closed for f in halves)
+    assert all(len(f.loops) == 1 for f in halves)
+    a, b = halves
+    assert list(a.neighbours) == [b.id] and list(b.neighbours) == [a.id]
+    assert sum(len(f.triangles) for f in halves) == len(boundary_surface(mesh).triangles)
+    # The cut runs across the longest side (SIZE's 2.0 along y).
+    ya, yb = (f.points[:, 1].mean() for f in halves)
+    assert abs(ya - yb) > 0.5
 
 
 def _chamfered_cube(c=0.7):

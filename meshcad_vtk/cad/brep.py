@@ -509,7 +509,10 @@ def build_brep(items, plan, *, precision):
             fb.status, fb.reason = "failed", f"B-rep: OCCT {type(exc).__name__}: {exc}"
         built[face.id] = fb
     if not faces:
-        raise KernelError("no face could be built.")
+        reasons = [fb.reason for fb in built.values() if fb.reason]
+        common = max(set(reasons), key=reasons.count) if reasons else "no face to build"
+        raise KernelError(f"no face could be built ({len(reasons)} failed; the commonest "
+                          f"reason: {common}).")
     sew = BRepBuilderAPI_Sewing(precision, True, True, True, False)
     for f in faces:
         sew.Add(f)

@@ -125,9 +125,12 @@ def distortion(points, triangles, uv):
     conf = np.sum(w * (0.5 * (s1[good] / s2[good] + s2[good] / s1[good]) - 1.0))
     la = np.log(s1[good] * s2[good])
     area = np.sqrt(np.sum(w * (la - np.sum(w * la)) ** 2))
-    # Orientation by the majority (by 3-D area) of the triangles.
+    # Orientation by the majority (by 3-D area) of the triangles. A triangle whose image
+    # has no area (an ear of three border nodes on one side of the square) is not a fold:
+    # only the reversed ones count.
     sign = np.sign(np.sum(a3 * np.sign(auv)))
-    flipped = int(np.count_nonzero((np.sign(auv) != sign) & (a3 > 1e-14 * a3.max())))
+    tiny = 1e-12 * max(float(np.abs(auv).max()), 1e-300)
+    flipped = int(np.count_nonzero((auv * sign < -tiny) & (a3 > 1e-14 * a3.max())))
     return float(conf + area), flipped
 
 
@@ -692,6 +695,17 @@ def annulus_parametrization(points, triangles):
                            info={"loops": (loop_a, loop_b), "cut": path, "u_weights": weights})
 
 
+def _wrapping_loops(triangles, n, u):
+    """How many border loops go around a periodic u (u in [0, 1), period 1): those whose
+    unwrapped u changes by a whole turn along the loop."""
+    count = 0
+    for loop in _border_loops(triangles, n):  # loop over a face's loops (a few)
+        du = np.diff(u[np.append(loop, loop[0])])
+        du -= np.round(du)
+        count += int(abs(round(float(du.sum()))) >= 1)
+    return count
+
+
 def _prefer(cand, best):
     """Whether flip-free ``cand`` should replace the flip-free ``best`` so far: the lower
     distortion wins, periodic or not. A tube wall is no height field over any plane, and
@@ -749,6 +763,13 @@ def parametrize(points, triangles=None, *, kinds=("plane", "cylinder", "harmonic
             tried[kind] = str(exc)
             continue
         uvj = cand.uv.copy()
+        if cand.periodic_u and triangles is not None:
+            wraps = _wrapping_loops(triangles, len(points), uvj[:, 0])
+            if wraps != 2:
+                # A periodic surface is trimmed by a seam between two loops around it (a
+                # tube); a cap (a hemisphere) or a plate around a hole is not one.
+                tried[kind] = f"periodic, but {wraps} loop(s) go around it (a tube has 2)"
+                continue
         if cand.periodic_u:
             # Judge a periodic map on triangles that do not straddle the seam.
             tu = uvj[judge, 0]

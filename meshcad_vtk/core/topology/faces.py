@@ -298,6 +298,44 @@ def _split_disconnected(labels: np.ndarray, edges: MeshEdges, names: dict) -> np
 
 
 
+def _split_closed(labels: np.ndarray, boundary: Boundary, edges: MeshEdges,
+                  names: dict) -> np.ndarray:
+    """Cut every face without a border (a sphere, a torus, a closed freeform) in two by
+    the plane through its centroid across its longest axis: a B-rep face is trimmed by
+    its loops, and a surface with none has no loop to trim by. The two halves of a sphere
+    are disks; of a torus, tubes (two loops each)."""
+    lo, hi = edges.label_range(labels)
+    bordered = np.concatenate([lo[lo != hi], hi[lo != hi], lo[edges.count == 1]])
+    closed = np.setdiff1d(np.unique(labels), bordered)
+    if len(closed) == 0:
+        return labels
+    corners = boundary.points[boundary.triangles]
+    centre = corners.mean(axis=1)
+    area = 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0],
+                                         corners[:, 2] - corners[:, 0]), axis=1)
+    labels = labels.copy()
+    next_id = int(labels.max()) + 1
+    for lab in closed:  # loop over closed faces (a few)
+        sel = np.flatnonzero(labels == lab)
+        w = area[sel] / max(area[sel].sum(), 1e-300)
+        c = w @ centre[sel]
+        d = (centre[sel] - c) * np.sqrt(w)[:, None]
+        axis = np.linalg.svd(d, full_matrices=False)[2][0]
+        side = (centre[sel] - c) @ axis > 0
+        labels[sel[side]] = next_id
+        base = names.get(int(lab))
+        if base is not None:
+            names[next_id] = f"{base}.2"
+        next_id += 1
+    warnings.warn(
+        f"face id(s) {closed.tolist()} have no border (closed surfaces); each was cut in two "
+        f"across its longest axis so that the B-rep can trim it (new ids "
+        f"{int(labels.max()) - len(closed) + 1}..{int(labels.max())}).",
+        MeshcadWarning, stacklevel=3)
+    # A half can fall apart on an odd shape: each piece a face of its own.
+    return _split_disconnected(labels, edges, names)
+
+
 def partition(boundary: Boundary, mesh: FEMesh, *, face_array: str | None = None,
               feature_angle: float = DEFAULT_FEATURE_ANGLE,
               curvature_split: bool = DEFAULT_CURVATURE_SPLIT) -> tuple[np.ndarray, dict]:
@@ -373,6 +411,7 @@ def partition(boundary: Boundary, mesh: FEMesh, *, face_array: str | None = None
                 f"tag; segmented by {how} into {int(fresh.max()) + 1} new face(s) "
                 f"(ids from {base}).", MeshcadWarning, stacklevel=2)
     labels = _split_disconnected(labels, edges, names)
+    labels = _split_closed(labels, boundary, edges, names)
     names = {int(i): names.get(int(i)) for i in np.unique(labels)}
     return labels, names
 
