@@ -76,8 +76,8 @@ class Reconstruction(Model):
             "model": {
                 **self._model(),
                 "fe_faces": len(self.faces),
-                "faces_ok": len(ok),
-                "faces_failed": len(self.faces) - len(ok),
+                "faces_ok": len(self.faces) - len(self.failed),
+                "faces_failed": len(self.failed),
                 "tolerance_missed": sum(1 for f in ok if not f.tolerance_met),
                 "fit_max_dist": worst_fit,
                 "chordal_max_dist": worst,

@@ -251,3 +251,58 @@ def test_reconstruct_takes_its_options_once_and_checks_them_first(tmp_path):
     rec2 = meshcad_vtk.reconstruct(path, {"control_points": 6}, control_points=7)
     assert {f.surface.fit_report.control_net for f in rec2.faces} == {(7, 7)}
     assert rec.surfaces == [f.surface for f in rec.faces]
+
+
+def test_a_gap_makes_the_model_invalid_and_blames_its_face(tmp_path, capsys, monkeypatch):
+    """A surface moved off its edge curves by 1% of the diagonal: OCCT's own check may
+    pass (the edges get wide tolerances), but the model check does not."""
+    import meshcad_vtk.core.model as model_mod
+    from meshcad_vtk.cad.model import EDGE_TOLERANCE_LIMIT
+
+    path = os.path.join(DATA, "block_hole_ccx.frd")
+    rec = reconstruct(path)
+    victim = rec.faces[2]
+    shift = 0.01 * rec.mesh.diagonal
+    victim.surface.control_points = victim.surface.control_points + shift * np.array([0, 0, 1.0])
+    brep = rec.build_brep()
+    assert not brep.valid
+    assert any("edge tolerance" in p for p in brep.problems)
+    assert victim.status == "failed" and "B-rep check" in victim.reason
+    assert victim in rec.failed and rec.report()["model"]["faces_failed"] >= 1
+    assert brep.max_edge_tolerance > EDGE_TOLERANCE_LIMIT * rec.mesh.diagonal
+    # Through the command line the same gap is exit 3, with the file still written.
+    real = model_mod.fit_face
+
+    def moved(face, options, **kw):
+        fr = real(face, options, **kw)
+        if fr.id == victim.id and fr.surface is not None:
+            fr.surface.control_points = fr.surface.control_points + shift * np.array([0, 0, 1.0])
+        return fr
+
+    monkeypatch.setattr(model_mod, "fit_face", moved)
+    step = tmp_path / "gap.step"
+    code = main(["reconstruct", path, "-o", str(step), "--report", str(tmp_path / "r.json")])
+    capsys.readouterr()
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert code == 3 and step.exists() and report["model"]["valid"] is False
+
+
+def test_the_volume_check_takes_the_fitted_faces_signed_volume_into_account():
+    """The solids' volume against the mesh's plus what the fitted faces explain."""
+    from meshcad_vtk.cad.model import VOLUME_SLACK, check_model
+    from meshcad_vtk.core.model import mesh_volume
+
+    rec = reconstruct(os.path.join(DATA, "exact_block_tet4.msh"))
+    brep = rec.build_brep()
+    assert brep.valid, brep.problems
+    mesh_vol = mesh_volume(rec.faces)
+    explained = mesh_vol + sum(f.deviation.volume_change for f in rec.faces)
+    # The round and the hole: the fit adds at the round and takes at the hole, so the
+    # solid's volume is the explained one far closer than the mesh's.
+    assert abs(brep.volume - explained) < 0.2 * VOLUME_SLACK * mesh_vol
+    assert abs(brep.volume - explained) < abs(brep.volume - mesh_vol)
+    # A solid 2% too large beyond that is caught, and a face blamed.
+    brep.volume = explained * (1 + 4 * VOLUME_SLACK)
+    problems = check_model(rec, brep)
+    assert problems and "volume" in problems[0] and not brep.valid
+    assert len(rec.failed) == 1 and "area" in rec.failed[0].reason

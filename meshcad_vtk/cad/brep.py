@@ -86,6 +86,16 @@ def edge_tolerances(shape):
     return worst
 
 
+def face_area(shape):
+    """Area of a (trimmed) face or shape (BRepGProp surface properties)."""
+    from OCP.BRepGProp import BRepGProp
+    from OCP.GProp import GProp_GProps
+
+    props = GProp_GProps()
+    BRepGProp.SurfaceProperties_s(shape, props)
+    return float(props.Mass())
+
+
 def count(shape, kind):
     """Number of distinct sub-shapes of a kind ("FACE", "SHELL", "SOLID", "EDGE")."""
     from OCP import TopAbs

@@ -8,8 +8,11 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
+
 from ..core.edges import plan_edges
-from ..core.model import PRECISION
+from ..core.model import PRECISION, mesh_volume
+from ..core.topology.faces import FREE_BORDER
 from ..errors import MeshcadError
 
 
@@ -46,8 +49,88 @@ def build_brep(model):
             f.surface = None
         else:
             f.max_edge_tolerance = fb.max_edge_tolerance
+    check_model(model, brep)
     model.timings["brep"] = time.perf_counter() - t0
     return brep
+
+
+#: Largest edge tolerance of a valid model, relative to its diagonal: a gap a user sees
+#: (in an assembly, in a CAM tool) is no valid model, whatever the kernel's own check says.
+EDGE_TOLERANCE_LIMIT = 1e-3
+#: What the solids' volume may differ from the mesh's beyond the volume the fitted faces
+#: explain (their signed volume against the facets), relative to the mesh's.
+VOLUME_SLACK = 0.005
+
+
+def check_model(model, brep):
+    """The checks a valid model must pass beyond OCCT's: no gap (edge tolerance above
+    :data:`EDGE_TOLERANCE_LIMIT` of the diagonal), every body of a closed mesh a solid,
+    and a volume the fitted faces explain (within :data:`VOLUME_SLACK`).
+
+    A face the checks blame is marked failed (status, reason: so it counts, and the
+    exit code says so); ``brep.valid`` becomes False and ``brep.problems`` says why.
+
+    Returns
+    -------
+    list of str
+        The problems found (empty when the model passes).
+    """
+    diag = model.mesh.diagonal
+    limit = EDGE_TOLERANCE_LIMIT * diag
+    problems = []
+    built = [f for f in model.faces if f.ok and f.id in brep.faces_built
+             and brep.faces_built[f.id].shape is not None]
+    for f in built:
+        tol = brep.faces_built[f.id].max_edge_tolerance
+        if tol > limit:
+            _blame(f, f"B-rep check: an edge of this face is {tol:.3g} from it, above "
+                      f"{EDGE_TOLERANCE_LIMIT:g} of the model's diagonal ({limit:.3g})")
+    if any(f.status == "failed" and f.reason.startswith("B-rep check") for f in model.faces):
+        problems.append(f"edge tolerance {brep.max_edge_tolerance:.3g} above {limit:.3g} "
+                        f"({EDGE_TOLERANCE_LIMIT:g} of the diagonal)")
+    closed_mesh = not any(FREE_BORDER in f.face.neighbours for f in model.faces)
+    if closed_mesh and brep.shells:
+        problems.append(f"{brep.shells} bod{'y is' if brep.shells == 1 else 'ies are'} an "
+                        "open shell, though the mesh is closed")
+    if closed_mesh and brep.solids and not brep.shells:
+        mesh_vol = mesh_volume(model.faces)
+        explained = mesh_vol + sum(f.deviation.volume_change for f in built if f.deviation)
+        if abs(brep.volume - explained) > VOLUME_SLACK * abs(mesh_vol):
+            problems.append(
+                f"the solids' volume {brep.volume:.6g} differs from the mesh's {mesh_vol:.6g} "
+                f"by {100 * (brep.volume - mesh_vol) / mesh_vol:+.2f}%, beyond what the "
+                f"fitted faces explain ({100 * (explained - mesh_vol) / mesh_vol:+.2f}%) and "
+                f"{100 * VOLUME_SLACK:g}%")
+            worst = _worst_area(built, brep)
+            if worst is not None:
+                f, a_brep, a_mesh = worst
+                _blame(f, f"B-rep check: the trimmed face's area {a_brep:.6g} is not its "
+                          f"mesh's {a_mesh:.6g} (the solid's volume is off)")
+    if problems:
+        brep.valid = False
+        brep.problems = list(brep.problems) + problems
+    return problems
+
+
+def _blame(fr, reason):
+    fr.status, fr.reason = "failed", reason
+
+
+def _worst_area(built, brep):
+    """The built face whose trimmed area departs most from its mesh's: (face, B-rep area,
+    mesh area), or None."""
+    from .brep import face_area
+
+    worst, out = -1.0, None
+    for f in built:
+        p, t = f.face.points, f.face.triangles
+        a_mesh = 0.5 * float(np.linalg.norm(np.cross(p[t[:, 1]] - p[t[:, 0]],
+                                                     p[t[:, 2]] - p[t[:, 0]]), axis=1).sum())
+        a_brep = face_area(brep.faces_built[f.id].shape)
+        rel = abs(a_brep - a_mesh) / max(a_mesh, 1e-300)
+        if rel > worst:
+            worst, out = rel, (f, a_brep, a_mesh)
+    return out
 
 
 def write_step(model, brep, path, *, schema="ap214", units="mm"):

@@ -130,7 +130,9 @@ class Model:
 
     @property
     def failed(self):
-        return [f for f in self.faces if not f.ok]
+        """The faces whose status is failed: no surface, or a B-rep that failed or that
+        the model check blames."""
+        return [f for f in self.faces if f.status == "failed"]
 
     def face_blocks(self, *, samples=None):
         """Per fitted face: (name, points, triangles, point arrays, face record), the

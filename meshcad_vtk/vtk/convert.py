@@ -80,6 +80,7 @@ BLOCK_FIELDS = {
     # the fit's error at the FE nodes, and the two-sided deviation against the facets
     # (the mesh's chordal error included); absent when failed
     "fit_mean_dist": "float (1,)", "fit_mrms": "float (1,)", "fit_max_dist": "float (1,)",
+    "volume_change": "float (1,): signed volume between the facets and the surface",
     "mean_dist": "float (1,): chordal", "mrms": "float (1,): chordal",
     "max_dist": "float (1,): chordal",
     "max_dist_rel": "float (1,)", "rms_to_surface": "float (1,)", "rms_to_mesh": "float (1,)",
@@ -722,6 +723,7 @@ def _face_fields(fr):
         d.update({
             "fit_mean_dist": np.array([dev.fit_mean_dist]), "fit_mrms": np.array([dev.fit_mrms]),
             "fit_max_dist": np.array([dev.fit_max_dist]),
+            "volume_change": np.array([dev.volume_change]),
             "mean_dist": np.array([dev.mean_dist]), "mrms": np.array([dev.mrms]),
             "max_dist": np.array([dev.max_dist]),
             "max_dist_rel": np.array([dev.relative["max_dist"]]),
@@ -925,7 +927,8 @@ def model_from_blocks(mb):
                     rms_to_mesh=_scalar(d, "rms_to_mesh"), diagonal=_scalar(d, "diagonal"),
                     point_deviation=np.ravel(d["point_deviation"]).astype(float),
                     fit_mean_dist=_scalar(d, "fit_mean_dist"), fit_mrms=_scalar(d, "fit_mrms"),
-                    fit_max_dist=_scalar(d, "fit_max_dist"))
+                    fit_max_dist=_scalar(d, "fit_max_dist"),
+                    volume_change=_scalar(d, "volume_change"))
         results.append(fr)
     if not results:
         raise InputError("the multiblock holds no face.")

@@ -669,7 +669,7 @@ class STEPWriter(_Algorithm):
         if not ok:
             return 0
         self.model = rec
-        failed_before = {fr.id for fr in rec.faces if not fr.ok}
+        failed_before = {fr.id for fr in rec.failed}
         if len(failed_before) == len(rec.faces):
             self._error("no face was fitted, so there is no B-rep to write.")
             return 0
@@ -681,9 +681,10 @@ class STEPWriter(_Algorithm):
             return 0
         self.brep = brep
         for fr in rec.faces:
-            if not fr.ok and fr.id not in failed_before:
-                self._error(f"face {fr.id}{_label(fr)}: the B-rep face failed and is left "
-                            f"out: {fr.reason}")
+            if fr.status == "failed" and fr.id not in failed_before:
+                what = "is left out" if not fr.ok else "is kept, but the model is not valid"
+                self._error(f"face {fr.id}{_label(fr)}: the B-rep face failed and {what}: "
+                            f"{fr.reason}")
         self._progress(0.8, "STEP")
         ok, step = self._call(write_step, rec, brep, self._file_name, schema=self._schema,
                               units=self._units)

@@ -44,6 +44,9 @@ class Deviation:
     fit_mean_dist, fit_mrms, fit_max_dist : float
         The nodes' distances to the surface: area-weighted (each node by a third of its
         triangles' area) mean and RMS, and the max.
+    volume_change : float
+        The signed volume between the facets and the surface, positive where the surface
+        lies outside (on the side of the facets' normals).
     """
 
     mean_dist: float
@@ -56,6 +59,7 @@ class Deviation:
     fit_mean_dist: float = 0.0
     fit_mrms: float = 0.0
     fit_max_dist: float = 0.0
+    volume_change: float = 0.0
 
     @property
     def relative(self):
@@ -184,8 +188,15 @@ def deviation(surface, points, triangles, *, uv=None, samples=3, diagonal=None):
     # Mesh -> surface: quadrature on the mesh triangles, plus the vertices for the max.
     q = np.einsum("rk,mkc->mrc", rule, corners).reshape(-1, 3)
     q_uv = np.einsum("rk,mkc->mrc", rule, unwrap_periodic(uv[triangles], periodic_u)).reshape(-1, 2)
-    d_q = surface_distance(surface, q, uv=q_uv)
+    _, _, foot = surface.project(q, u0=q_uv[:, 0], v0=q_uv[:, 1], iterations=20)
+    d_q = np.linalg.norm(q - foot, axis=1)
     w_q = np.repeat(area / len(rule), len(rule))
+    # The volume between the facets and the surface, outward positive: what the fit adds
+    # to (a convex round) or takes from (a hole's wall) the mesh's volume.
+    normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
+    volume_change = float(np.sum(w_q * np.einsum("qi,qi->q", foot - q,
+                                                 np.repeat(normal, len(rule), axis=0))))
     d_v = surface_distance(surface, points, uv=uv)
     tot = max(w_q.sum(), 1e-300)
     rms_to_surface = float(np.sqrt(np.sum(w_q * d_q ** 2) / tot))
@@ -223,4 +234,5 @@ def deviation(surface, points, triangles, *, uv=None, samples=3, diagonal=None):
         diagonal=float(diagonal),
         point_deviation=d_v,
         fit_mean_dist=fit_mean, fit_mrms=fit_rms, fit_max_dist=fit_max,
+        volume_change=volume_change,
     )
