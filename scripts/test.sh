@@ -10,14 +10,18 @@ $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
     python3 python3-venv python3-pip \
     python3-numpy python3-scipy python3-meshio python3-h5py python3-netcdf4 python3-pytest \
     libgl1 libx11-6 \
+    libglu1-mesa libxrender1 libxcursor1 libxfixes3 libxext6 libxft2 libfontconfig1 \
+    libxinerama1 libgomp1 \
     paraview python3-paraview xvfb xauth openmpi-bin >/dev/null
-# libGL/libX11: the OCP wheel links them. ParaView 5.11 (pvpython, pvbatch, the GUI under
-# xvfb-run, mpirun): tests/test_paraview.py, run from the venv.
+# libGL/libX11: the OCP wheel links them; libGLU ... libgomp: the gmsh wheel links them
+# (gmsh is in the test extra: tests/test_corpus.py builds its cases with it). ParaView 5.11
+# (pvpython, pvbatch, the GUI under xvfb-run, mpirun): tests/test_paraview.py, run from
+# the venv.
 python3 -m venv .venv
 .venv/bin/pip install -q --upgrade pip
 .venv/bin/pip install -q -e '.[test]'
 echo "== tests, venv: $(.venv/bin/python -c 'import numpy, scipy; print("numpy", numpy.__version__, "scipy", scipy.__version__)')"
 .venv/bin/python -m pytest -q -p no:cacheprovider tests
 echo "== tests, Debian /usr/bin/python3: $(/usr/bin/python3 -c 'import numpy, scipy; print("numpy", numpy.__version__, "scipy", scipy.__version__)')"
-# OCP (cad/) is not in Debian's Python; its tests run in the venv above.
-/usr/bin/python3 -m pytest -q -p no:cacheprovider tests --ignore=tests/test_cad.py --ignore=tests/test_brep.py --ignore=tests/test_digests.py --ignore=tests/test_vtk_convert.py --ignore=tests/test_vtk_filters.py --ignore=tests/test_paraview.py
+# OCP (cad/) and gmsh are not in Debian's Python; their tests run in the venv above.
+/usr/bin/python3 -m pytest -q -p no:cacheprovider tests --ignore=tests/test_cad.py --ignore=tests/test_brep.py --ignore=tests/test_digests.py --ignore=tests/test_vtk_convert.py --ignore=tests/test_vtk_filters.py --ignore=tests/test_paraview.py --ignore=tests/test_corpus.py

@@ -270,9 +270,10 @@ def _orientation_in_uv(face, uv, periodic):
     return 1 if np.sum(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]) >= 0 else -1
 
 
-def _seam_edge(b, gsurf, surface, u_seam, va_vertex, vb_vertex, pa, pb):
-    """The seam: isoline u = u_seam from vertex A to B, with pcurves at u_seam + 1
-    (forward use) and u_seam (reversed use)."""
+def _seam_edge(b, gsurf, surface, u_seam, va_vertex, vb_vertex, pa, pb, va, vb):
+    """The seam: isoline u = u_seam from vertex A (at v = va) to B (v = vb), with pcurves
+    at u_seam + 1 (forward use) and u_seam (reversed use). ``va``, ``vb`` are where the
+    two loops' pcurves meet the seam, so that the wire closes in (u, v)."""
     from OCP.BRep import BRep_Tool
     from OCP.Geom2d import Geom2d_Line
     from OCP.TopAbs import TopAbs_FORWARD, TopAbs_REVERSED
@@ -280,9 +281,7 @@ def _seam_edge(b, gsurf, surface, u_seam, va_vertex, vb_vertex, pa, pb):
     from OCP.gp import gp_Dir2d, gp_Pnt2d
     from OCP.TopLoc import TopLoc_Location
 
-    _, va, _ = surface.project(pa[None], u0=[u_seam], v0=[0.0])
-    _, vb, _ = surface.project(pb[None], u0=[u_seam], v0=[1.0])
-    va, vb = float(va[0]), float(vb[0])
+    va, vb = float(va), float(vb)
     iso = gsurf.UIso(float(u_seam))
     # The loop vertices sit on the shared curves, off the surface by the fit error: the
     # seam is built from parts (MakeEdge would refuse the gap) and its vertex tolerances
@@ -390,9 +389,16 @@ def _wire_parts(b, face, surface, uv, floops, gsurf):
     bot, tp = seq(bottom), seq(top)
     va, pa = start_vertex(bot)
     vb, pb = start_vertex(tp)
-    seam_edge = _seam_edge(b, gsurf, surface, floops.seam, va, vb, pa, pb)
-    wire_parts.append(place(bot, u_start=floops.seam) + ["seam+"]
-                      + place(tp, u_start=floops.seam + 1.0) + ["seam-"])
+    placed_bot = place(bot, u_start=floops.seam)
+    placed_top = place(tp, u_start=floops.seam + 1.0)
+
+    def v_at_start(placed):
+        pc, _, q = placed[0]
+        return q[-1, 1] if pc.reversed else q[0, 1]
+
+    seam_edge = _seam_edge(b, gsurf, surface, floops.seam, va, vb, pa, pb,
+                           v_at_start(placed_bot), v_at_start(placed_top))
+    wire_parts.append(placed_bot + ["seam+"] + placed_top + ["seam-"])
     for i in range(len(floops.loops)):
         if i not in wrapping:
             wire_parts.append(place(seq(i), centre=floops.seam))
