@@ -192,7 +192,7 @@ def test_mesh_error_falls_as_h_squared(tmp_path):
 
 
 def test_closest_is_exact_on_uneven_triangulations():
-    from bench.corpus._compat import TriangleMesh
+    from meshcad_vtk.core.topology.geometry import TriangleMesh
 
     rng = np.random.default_rng(0)
     pts = rng.uniform(0, 10, (200, 3))
