@@ -16,6 +16,7 @@ import numpy as np
 
 from ..errors import MeshcadError, MeshcadWarning
 from .fitting.fit import fit_surface
+from .fitting.select import HoldOut
 from .fitting.metrics import deviation, lattice
 from .insertion.walton import insert_points
 from .options import OPTIONS, FitOptions
@@ -289,7 +290,8 @@ def fit_face(face, options, *, constraints=None):
             pts = np.concatenate([pts, constraints])
         surf = fit_surface(pts, degree=options.degree, control_points=options.control_points,
                            tolerance=options.tolerance, triangles=tri, weights=weights,
-                           smoothing=options.smoothing)
+                           smoothing=options.smoothing,
+                           holdout=None if loop else _holdout(face, options))
         rep = surf.fit_report
         uv = None if loop else rep.uv[: len(face.points)]
         split = DEVIATION_SPLIT if len(face.triangles) <= DENSE_FACE else DEVIATION_SPLIT - 1
@@ -301,6 +303,25 @@ def fit_face(face, options, *, constraints=None):
         fr.status, fr.reason = "failed", f"{type(exc).__name__}: {exc}"
     fr.seconds = time.perf_counter() - t0
     return fr
+
+
+def _holdout(face, options):
+    """The face's interior nodes, which the net's choice may hold out, each with the
+    points Walton inserted on its triangles (one per triangle, after the nodes, at the
+    default level; other levels leave them in)."""
+    import scipy.sparse as sp
+
+    n, m = len(face.points), len(face.triangles)
+    border = np.zeros(n, dtype=bool)
+    if face.loops:
+        border[np.concatenate(face.loops)] = True
+    nodes = np.flatnonzero(~border)
+    comp = None
+    if options.insertion == "walton" and options.level == "centroid" and m:
+        inc = sp.csr_matrix((np.ones(3 * m), (face.triangles.ravel(), np.repeat(n + np.arange(m), 3))),
+                            shape=(n, n + m))
+        comp = inc[nodes]
+    return HoldOut(nodes=nodes, companions=comp)
 
 
 def _status(rep, dev):

@@ -14,9 +14,10 @@ import numpy as np
 from ...errors import InputError, ParametrizationError
 from .. import _checks
 from ..options import SMOOTHING
-from ..spline.bspline import BSplineSurface, clamped_knots, degree_pair, periodic_knots
+from ..spline.bspline import BSplineSurface, degree_pair
 from ..topology.geometry import TriangleMesh, unwrap_periodic
-from ..spline.lsq import DENSE_UNKNOWNS, Rows, rows_at, spd_solve, structure
+from .problem import NetProblem, least_squares_stage, lm_stage
+from .select import choose_net
 from .param import parametrize, pca_frame
 
 #: Default tolerance, relative to the bounding-box diagonal of the points.
@@ -32,21 +33,17 @@ STALL_ROUNDS = 2
 STALL_GAIN = 0.9
 #: Most control points per direction.
 MAX_CONTROL_POINTS = 64
+#: Faces of up to this many points choose their net by held-out nodes; above it the data
+#: is dense against any net the tolerance asks for, and the growth's net stands.
+SELECT_MAX_POINTS = 6000
 #: Above this many points, the first net is tried on a seeded subsample of this size (least
 #: squares only): if the tolerance clearly rules it out, the growth step is taken from the
 #: sample's error without a pass over all the points.
 EXPLORE_SAMPLE = 2500
-#: First Marquardt damping, relative to the mean diagonal of A^T A. Steps damped less
-#: than about 1e-3 were rejected on every face tried (each rejection costs a foot-point
-#: pass), so LM starts there.
-LM_DAMPING = 1e-3
 #: Levenberg-Marquardt runs only with at least this many points per control point: below
 #: it the orthogonal-distance problem is under-determined and LM fits the gaps between
 #: the points (measured on the protocol mesh: 210 nodes on a 10 x 10 net).
 LM_POINTS_PER_CONTROL = 3
-#: Share of the full point distance beside the orthogonal one in the LM system: keeps
-#: the net from sliding along the surface where data is thin (corners, edges).
-LM_POINT_SHARE = 0.05
 
 
 @dataclass
@@ -94,114 +91,6 @@ class FitReport:
 
 
 
-
-class _Problem:
-    """One net size: knots, smoothing, sparsity, and the solves on it."""
-
-    def __init__(self, points, net, degree, periodic_u, smoothing, weights=None):
-        self.points = points
-        self.w = weights
-        self.net = net
-        self.degree = degree
-        self.periodic_u = periodic_u
-        self.smoothing = smoothing
-        self.smooth, self.pattern = structure(tuple(net), tuple(degree), bool(periodic_u))
-        self.lmat = self.smooth.lmat
-        nu, nv = net
-        self.knots = (periodic_knots(nu, degree[0]) if periodic_u else clamped_knots(nu, degree[0]),
-                      clamped_knots(nv, degree[1]))
-        self.n = nu * nv
-        # Least squares has n unknowns, LM 3n.
-        self.dense_lsq = self.n <= DENSE_UNKNOWNS
-        self.dense_lm = 3 * self.n <= DENSE_UNKNOWNS
-
-    def rows(self, uv):
-        return rows_at(uv, self.net, self.degree, self.periodic_u)
-
-    def _positions(self, rows):
-        """Where each block entry of ``rows`` lands among the pattern's entries."""
-        if getattr(rows, "_pos_of", None) is not self:
-            rows._pos = np.searchsorted(self.pattern.keys, rows.pairs(self.n))
-            rows._pos_of = self
-        return rows._pos
-
-    def _gram(self, rows, w=None):
-        """A^T diag(w) A as data on the pattern."""
-        return np.bincount(self._positions(rows), rows.block_grams(w).ravel(),
-                           minlength=len(self.pattern.keys))
-
-    def _reg(self, rows):
-        """lam L^T W^2 L as data on the pattern, lam scaling the smoothing to the data term
-        (scale-free)."""
-        sm, pat = self.smooth, self.pattern
-        w = sm.weights(rows.coverage())
-        ltl = np.bincount(pat.smooth_pos, sm.pv * (w * w)[sm.prow], minlength=len(pat.keys))
-        tr_l = max(float(ltl[pat.diag].sum()), 1e-300)
-        lam = self.smoothing * rows.trace(self.w) / tr_l
-        return lam * ltl
-
-    def least_squares(self, rows):
-        """Linear least squares for fixed parameters (eq. 39): 3 right-hand sides, one
-        factorisation."""
-        m = self.pattern.matrix(self._gram(rows, self.w) + self._reg(rows), self.dense_lsq)
-        rhs = rows.rmatvec(self.points if self.w is None else self.points * self.w[:, None])
-        return spd_solve(m, rhs, "least-squares"), self.knots
-
-    def surface(self, c, knots=None):
-        nu, nv = self.net
-        net = c.reshape(nu, nv, 3)
-        if self.periodic_u:
-            net = np.concatenate([net, net[: self.degree[0]]], axis=0)
-        return BSplineSurface(net, self.knots, self.degree, periodic=(self.periodic_u, False))
-
-    def lm_system(self, rows, dirs, c, foot):
-        """The Levenberg-Marquardt normal system at a foot-point state (eq. 38), undamped.
-
-        At a foot point the derivative of a point's distance with respect to the control
-        points is e_i^T A_i (e_i the unit residual; the parameter derivative vanishes
-        there), so Gauss-Newton is the tangent-distance system
-        sum_i A_i^T (e_i e_i^T) A_i. A small point-distance share beta keeps the tangential
-        directions determined. The six coordinate blocks sum_i e_ia e_ib A_i^T A_i come
-        from the per-cell products of :class:`Rows`, straight into the fixed pattern.
-
-        Returns (H data, gradient, damping scale): the step solves (H + mu scale I) d = -g
-        with unknowns point-major (3 i + coordinate).
-        """
-        beta = LM_POINT_SHARE
-        pat = self.pattern
-        reg = self._reg(rows)
-        data3 = np.empty(9 * len(pat.keys))
-        for i in range(3):
-            for j in range(i, 3):
-                w = dirs[:, i] * dirs[:, j]
-                if i == j:
-                    w = w + beta
-                if self.w is not None:
-                    w = w * self.w
-                g = self._gram(rows, w)
-                if i == j:
-                    g += reg
-                data3[pat.idx3[i][j]] = g
-                if i != j:
-                    data3[pat.idx3[j][i]] = g
-        scale = float(max(rows.diagonal().mean(), 1e-300))
-        # Gradient of the residual energy plus smoothing, at the current c (A c = foot).
-        r = foot - self.points  # (q, 3)
-        rn = np.einsum("qc,qc->q", dirs, r)
-        res = dirs * rn[:, None] + beta * r
-        if self.w is not None:
-            res = res * self.w[:, None]
-        g = rows.rmatvec(res) + pat.matrix(reg, False) @ c
-        return data3, g.ravel(), scale
-
-    def lm_solve(self, system, c, mu_rel):
-        """One damped step of :meth:`lm_system`: the new control points."""
-        data3, grad, scale = system
-        data = data3.copy()
-        data[self.pattern.diag3] += mu_rel * scale
-        m = self.pattern.matrix3(data, self.dense_lm)
-        delta = spd_solve(m, -grad[:, None], "LM")[:, 0]
-        return c + delta.reshape(self.n, 3)
 
 def _validate(points, degree, size, tolerance, triangles):
     p = _checks.points(points)
@@ -297,13 +186,27 @@ def _start_net(n_points, aspect, degree, periodic_u):
     return max(nu, ku + 1 + (1 if periodic_u else 0)), max(nv, kv + 1)
 
 
-def _cap(net, n_points, degree):
+@dataclass(frozen=True)
+class _Cap:
+    """How many control points the data determines: ``points`` fitted points allow at most
+    half as many control points, and each direction at most ``u`` / ``v``."""
+
+    points: int
+    u: int = MAX_CONTROL_POINTS
+    v: int = MAX_CONTROL_POINTS
+
+    @property
+    def total(self):
+        return self.points // 2
+
+
+def _cap(net, cap, degree):
     """No more control points than the data determines, at most MAX per direction."""
     nu, nv = net
     ku, kv = degree
-    nu = int(min(nu, MAX_CONTROL_POINTS))
-    nv = int(min(nv, MAX_CONTROL_POINTS))
-    limit = max(n_points // 2, (ku + 1) * (kv + 1))
+    nu = int(min(nu, MAX_CONTROL_POINTS, cap.u))
+    nv = int(min(nv, MAX_CONTROL_POINTS, cap.v))
+    limit = max(cap.total, (ku + 1) * (kv + 1))
     while nu * nv > limit and (nu > ku + 1 or nv > kv + 1):
         if nu >= nv and nu > ku + 1:
             nu -= 1
@@ -314,112 +217,46 @@ def _cap(net, n_points, degree):
     return nu, nv
 
 
-#: Foot-point iterations stop once a parameter step is below this share of the domain: far
-#: below any tolerance (the distance changes at second order in the step).
-FOOT_TOL = 1e-9
+def _node_rows(uv, triangles, aspect, periodic_u):
+    """The rows of nodes across each direction of the face: a direction the mesh crosses
+    in m elements holds m + 1 rows (m around a closed u). A net with more control points
+    than rows swings between them, where no node (only points inserted from the nodes)
+    holds it; a degree above rows - 1 is not determined at all.
+
+    The element size along a direction is the median extent in it of the mesh edges
+    that run mostly along it (u scaled by the face's aspect, so that both directions are
+    in 3-D length). None without triangles."""
+    if triangles is None or len(triangles) == 0:
+        return None
+    e = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    d = uv[e[:, 1]] - uv[e[:, 0]]
+    if periodic_u:
+        d[:, 0] -= np.round(d[:, 0])
+    du, dv = np.abs(d[:, 0]) * max(aspect, 1e-12), np.abs(d[:, 1])
+    out = []
+    for along, across, span, closed in ((du, dv, max(aspect, 1e-12), periodic_u),
+                                        (dv, du, 1.0, False)):
+        sel = along >= across
+        h = float(np.median(along[sel])) if sel.any() else 0.0
+        rows = span / h + (0 if closed else 1) if h > 0 else MAX_CONTROL_POINTS
+        out.append(int(min(MAX_CONTROL_POINTS, max(2, np.floor(rows + 0.5)))))
+    return tuple(out)
 
 
-def _orthogonal(surf, points, uv, newton=4, prob=None, first=None):
-    """Parameter correction: foot points from the current parameters (point inversion).
-
-    Returns (uv, distances, foot points); with ``prob`` also the state the next solve
-    reuses: the unit normals and the surface basis at the foot points (the design rows
-    come from it), all from the Newton pass's own last evaluation. ``first``
-    is the basis at ``uv`` when known (from the previous surface on the same knots).
-    """
-    tol = FOOT_TOL if prob is not None else 1e-11
-    u, v, basis, (foot, su, sv) = surf.foot_points(points, uv[:, 0], uv[:, 1], newton,
-                                                    first=first, tol=tol)
-    d = np.linalg.norm(points - foot, axis=1)
-    uv = np.column_stack([u, v])
-    if prob is None:
-        return uv, d, foot
-    n = np.cross(su, sv)
-    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
-    return uv, d, foot, n, basis
+def _fitting_degree(degree, rows, periodic_u):
+    """The degree each direction's node rows determine: at most rows - 1 (a wall one
+    element deep is ruled, degree 1 across), the asked degree otherwise."""
+    if rows is None:
+        return degree
+    return (int(max(1, min(degree[0], rows[0] - 1))), int(max(1, min(degree[1], rows[1] - 1))))
 
 
-def _rows_of(prob, basis):
-    """:class:`Rows` from a surface basis of :meth:`BSplineSurface._basis` on prob's net."""
-    iu, iv, du, dv = basis
-    if prob.periodic_u:
-        iu = np.mod(iu, prob.net[0])
-    return Rows(iu.T, iv.T, du[0].T, dv[0].T, prob.net)
-
-
-class _State(dict):
-    """A fit state; its design rows are built on first use (rejected LM trials never
-    need them)."""
-
-    def __missing__(self, key):
-        if key != "rows":
-            raise KeyError(key)
-        self["rows"] = rows = _rows_of(self["prob"], self["basis"])
-        return rows
-
-
-def _state(prob, c, points, uv, first=None):
-    """Surface of c, its foot points from uv, and what the next solve reuses."""
-    surf = prob.surface(c)
-    uv, d, foot, normals, basis = _orthogonal(surf, points, uv, prob=prob, first=first)
-    return _State(c=c, knots=prob.knots, surf=surf, uv=uv, d=d, foot=foot, normals=normals,
-                  basis=basis, prob=prob)
-
-
-def _least_squares_stage(prob, points, uv, rounds=2, rows=None):
-    """Linear least squares with parameter correction (Hoschek): solve, re-project, solve."""
-    c, _ = prob.least_squares(rows if rows is not None else prob.rows(uv))
-    st = _state(prob, c, points, uv)
-    for _ in range(rounds):
-        c, _ = prob.least_squares(st["rows"])
-        st = _state(prob, c, points, st["uv"], st["basis"])
-    return st
-
-
-def _lm_stage(prob, points, state, tolerance, iterations):
-    """Levenberg-Marquardt on orthogonal distances (eq. 38), from a least-squares state.
-
-    Each step re-finds the foot points (parameter correction); a step is kept only if the
-    sum of squared orthogonal distances drops, else the damping grows (Marquardt). A
-    rejected step keeps the foot points, so its normal system is reused.
-    """
-    st = state
-    w = prob.w if prob.w is not None else 1.0
-    cost = float(np.sum(w * st["d"] ** 2))
-    mu_rel = LM_DAMPING
-    its = 0
-    system = None
-    for its in range(1, iterations + 1):
-        if system is None:
-            # Gauss-Newton direction of each distance: the unit residual. It is the normal
-            # at an interior foot point and stays right where the foot point is clamped to
-            # the domain's edge.
-            res = st["foot"] - points
-            dn = np.linalg.norm(res, axis=1, keepdims=True)
-            dirs = np.where(dn > 1e-9 * tolerance, res / np.maximum(dn, 1e-300), st["normals"])
-            system = prob.lm_system(st["rows"], dirs, st["c"], st["foot"])
-        c_new = prob.lm_solve(system, st["c"], mu_rel)
-        new = _state(prob, c_new, points, st["uv"], st["basis"])
-        cost_new = float(np.sum(w * new["d"] ** 2))
-        if cost_new < cost:
-            gain = (cost - cost_new) / max(cost, 1e-300)
-            st, cost, system = new, cost_new, None
-            mu_rel = max(mu_rel / 3.0, 1e-9)
-            if gain < 2e-2:
-                break
-        else:
-            mu_rel *= 10.0
-            if mu_rel > 1e2:
-                break
-    return st, its
-
-
-def _next_net(net, error, target, degree, n_cap):
+def _next_net(net, error, target, degree, cap):
     """The next net to try: grown by the error's h^(k+1) rate (the B-spline approximation
     order), by 1.2 to 2.5 times, within the cap."""
     ratio = (error / target) ** (1.0 / (max(degree) + 1))
     ratio = float(np.clip(1.05 * ratio, 1.2, 2.5))
-    return _cap((int(np.ceil(net[0] * ratio)), int(np.ceil(net[1] * ratio))), n_cap, degree)
+    return _cap((int(np.ceil(net[0] * ratio)), int(np.ceil(net[1] * ratio))), cap, degree)
 
 
 @dataclass
@@ -438,13 +275,13 @@ class _Growth:
 
 
 def _grow(p, uv0, degree, periodic_u, aspect, *, size, tolerance, smoothing, weights,
-          lm_iterations, n_cap):
+          lm_iterations, cap):
     """Fit nets of growing size until the max distance at the points meets the target
     (``TOLERANCE_MARGIN`` of the tolerance), the cap is reached or the growth stalls;
     one net only when ``size`` is given. Keeps the best net seen."""
     history = []
-    net = size if size is not None else _cap(_start_net(n_cap, aspect, degree, periodic_u),
-                                             n_cap, degree)
+    net = size if size is not None else _cap(_start_net(cap.points, aspect, degree, periodic_u),
+                                             cap, degree)
     target = TOLERANCE_MARGIN * tolerance
     best = None
     total_its = 0
@@ -455,24 +292,24 @@ def _grow(p, uv0, degree, periodic_u, aspect, *, size, tolerance, smoothing, wei
     rounds = 0
     stalls, stalled, at_cap = 0, False, False
     for rounds in range(1, MAX_GROWTH_ROUNDS + 1):
-        grown = _cap((int(np.ceil(net[0] * 1.25)), int(np.ceil(net[1] * 1.25))), n_cap, degree)
+        grown = _cap((int(np.ceil(net[0] * 1.25)), int(np.ceil(net[1] * 1.25))), cap, degree)
         at_cap = grown[0] <= net[0] and grown[1] <= net[1]
         if explore is not None and not at_cap and net[0] * net[1] <= EXPLORE_SAMPLE // 8:
             # A net whose least squares misses twice the target on a subsample is not the
             # answer (the full data would not even try LM on it): grow from the sample's
             # error. Only the first net: after it the growth rule is close.
             ps, uvs, ws = explore
-            st = _least_squares_stage(_Problem(ps, net, degree, periodic_u, smoothing, ws), ps, uvs)
+            st = least_squares_stage(NetProblem(ps, net, degree, periodic_u, smoothing, ws), ps, uvs)
             explore = None
             if st["d"].max() > 2.0 * target:
                 history.append({"net": tuple(net), "lsq_max": float(st["d"].max()),
                                 "lsq_rms": float(np.sqrt(np.mean(st["d"] ** 2))),
                                 "sample": len(ps)})
-                net = _next_net(net, st["d"].max(), target, degree, n_cap)
+                net = _next_net(net, st["d"].max(), target, degree, cap)
                 continue
         explore = None
-        prob = _Problem(p, net, degree, periodic_u, smoothing, weights)
-        st = _least_squares_stage(prob, p, uv0)
+        prob = NetProblem(p, net, degree, periodic_u, smoothing, weights)
+        st = least_squares_stage(prob, p, uv0)
         entry = {"net": tuple(net), "lsq_max": float(st["d"].max()),
                  "lsq_rms": float(np.sqrt(np.mean(st["d"] ** 2)))}
         final = size is not None or at_cap or st["d"].max() <= target
@@ -481,7 +318,7 @@ def _grow(p, uv0, degree, periodic_u, aspect, *, size, tolerance, smoothing, wei
         # point, against three unknowns per control point.
         lm_ok = len(p) >= LM_POINTS_PER_CONTROL * net[0] * net[1]
         if lm_iterations > 0 and lm_ok and (final or st["d"].max() <= 2.0 * target):
-            lm, its = _lm_stage(prob, p, st, tolerance, lm_iterations)
+            lm, its = lm_stage(prob, p, st, tolerance, lm_iterations)
             total_its += its
             entry.update(lm_max=float(lm["d"].max()),
                          lm_rms=float(np.sqrt(np.mean(lm["d"] ** 2))))
@@ -501,12 +338,12 @@ def _grow(p, uv0, degree, periodic_u, aspect, *, size, tolerance, smoothing, wei
         if stalls >= STALL_ROUNDS:
             stalled = True
             break
-        net = _next_net(net, st["d"].max(), target, degree, n_cap)
+        net = _next_net(net, st["d"].max(), target, degree, cap)
     surf, uv, d, net = best
     return _Growth(surf, uv, d, net, history, rounds, total_its, stalled, at_cap)
 
 
-def _miss_reason(g, tolerance, size, n_cap, degree):
+def _miss_reason(g, tolerance, size, cap, degree):
     """Why a fit missed its tolerance: by how much, at what net, and why growth stopped."""
     ku, kv = degree
     d = g.d
@@ -517,16 +354,43 @@ def _miss_reason(g, tolerance, size, n_cap, degree):
             reason += (f" (growth stopped: {STALL_ROUNDS} larger nets did not lower the "
                        f"error by {100 * (1 - STALL_GAIN):.0f}%)")
         elif g.at_cap:
-            reason += (f" (growth stopped at the cap: {n_cap} points allow at most "
-                       f"{max(n_cap // 2, (ku + 1) * (kv + 1))} control points, and 64 per direction)")
+            reason += (f" (growth stopped at the cap: {cap.points} points allow at most "
+                       f"{max(cap.total, (ku + 1) * (kv + 1))} control points, and the face's "
+                       f"node rows {cap.u} x {cap.v})")
         else:
             reason += f" (growth stopped after {g.rounds} rounds)"
     return reason
 
 
+def _select(p, g, degree, periodic_u, *, smoothing, weights, lm_iterations, tolerance,
+            holdout, cap):
+    """The net and stiffness with the least error at held-out nodes (:mod:`.select`),
+    fitted on all the points; ``g`` (the grown net's state) updated in place."""
+    limit = max(cap.total, (degree[0] + 1) * (degree[1] + 1))
+    choice = choose_net(p, g.uv, weights, g.net, degree, periodic_u, smoothing, holdout,
+                        cap=(cap.u, cap.v), max_total=limit)
+    if choice is None:
+        return None
+    entry = {"net": tuple(choice.net), "selected": True, "stiffness": choice.stiffness,
+             "held_out_rms": choice.error, "tried": choice.tried}
+    if tuple(choice.net) != tuple(g.net) or choice.stiffness > 0:
+        prob = NetProblem(p, choice.net, degree, periodic_u, smoothing, weights,
+                          stiffness=choice.stiffness)
+        st = least_squares_stage(prob, p, g.uv)
+        entry.update(lsq_max=float(st["d"].max()))
+        if lm_iterations > 0 and len(p) >= LM_POINTS_PER_CONTROL * choice.net[0] * choice.net[1]:
+            lm, its = lm_stage(prob, p, st, tolerance, lm_iterations)
+            g.lm_iterations += its
+            if np.sum(lm["d"] ** 2) < np.sum(st["d"] ** 2):
+                st = lm
+        g.surf, g.uv, g.d, g.net = st["surf"], st["uv"], st["d"], tuple(choice.net)
+    g.history.append(entry)
+    return choice
+
+
 def fit_surface(points, *, degree=3, control_points=None, tolerance=None, triangles=None,
                 parametrization=None, lm_iterations=8, smoothing=SMOOTHING, weights=None,
-                size=None):
+                holdout=None, size=None):
     """Fit a B-spline surface to points.
 
     Parameters
@@ -555,6 +419,12 @@ def fit_surface(points, *, degree=3, control_points=None, tolerance=None, triang
         Positive weight of each point in the least-squares and LM sums (default 1). The
         B-rep gives its shared edge curves' samples a large weight, so the surface meets
         the curves its edges are built on (a tight B-rep, not wide OCCT tolerances).
+    holdout : HoldOut, optional
+        The points that lie on the true surface (FE nodes) and may be held out: then the
+        grown net is revised to the net and stiffness with the least error at held-out
+        nodes (:func:`~meshcad_vtk.core.fitting.select.choose_net`). Not with a fixed
+        ``control_points``, nor above :data:`SELECT_MAX_POINTS` points, where the data is
+        dense enough for the growth to the tolerance.
     size : int or (int, int), optional
         Deprecated name of ``control_points``.
 
@@ -594,12 +464,25 @@ def fit_surface(points, *, degree=3, control_points=None, tolerance=None, triang
     # Heavier points (edge-curve constraints) sit on the border only: they do not raise
     # the cap on the net, which is what the face's own points can determine.
     n_cap = len(p) if weights is None else int(np.count_nonzero(weights <= 1.0)) or len(p)
+    periodic_u = bool(base.periodic_u)
+    rows = None if size is not None else _node_rows(base.uv, triangles, base.aspect, periodic_u)
+    asked = degree
+    degree = _fitting_degree(degree, rows, periodic_u)
+    if rows is None:
+        cap = _Cap(n_cap)
+    else:
+        cap = _Cap(n_cap, max(rows[0], degree[0] + 1 + int(periodic_u)), max(rows[1], degree[1] + 1))
     g = _grow(p, base.uv, degree, bool(base.periodic_u), base.aspect, size=size,
               tolerance=tolerance, smoothing=smoothing, weights=weights,
-              lm_iterations=lm_iterations, n_cap=n_cap)
+              lm_iterations=lm_iterations, cap=cap)
+    if tuple(degree) != tuple(asked):
+        g.history.insert(0, {"degree": tuple(degree), "asked": tuple(asked), "node_rows": rows})
+    if holdout is not None and size is None and len(p) <= SELECT_MAX_POINTS:
+        _select(p, g, degree, bool(base.periodic_u), smoothing=smoothing, weights=weights,
+                lm_iterations=lm_iterations, tolerance=tolerance, holdout=holdout, cap=cap)
     met = bool(g.d.max() <= tolerance)
     status, reason = ("ok", "") if met else (
-        "tolerance_missed", _miss_reason(g, tolerance, size, n_cap, degree))
+        "tolerance_missed", _miss_reason(g, tolerance, size, cap, degree))
     surf = g.surf
     surf.fit_report = FitReport(
         uv=g.uv, distances=g.d, max_dist=float(g.d.max()), mean_dist=float(g.d.mean()),

@@ -295,15 +295,19 @@ def _border_loop(triangles, n):
     return loops[0]
 
 
-#: A border vertex turning more than this is a corner of the face for the square map.
+#: A border vertex turning more than this, and CORNER_CONTRAST times more than the
+#: vertices beside it, is a corner of the face for the square map.
 CORNER_TURN_DEG = 25.0
+CORNER_CONTRAST = 2.0
 
 
 def _border_corners(ring):
-    """Four positions on a closed border ``ring`` (j, 3) to map to the square's corners.
+    """The face's four corners on a closed border ``ring`` (j, 3), to map to the
+    square's corners, or None for a face without four.
 
-    The face's own corners (the sharpest turns, kept apart) where it has four; otherwise
-    the sharpest turn and arc-length quarters from it, so a round face maps evenly.
+    A corner turns by more than CORNER_TURN_DEG and by CORNER_CONTRAST times more than
+    its neighbours along the border (a coarse circle turns alike at every node and has
+    none); the four sharpest, kept apart, are taken.
     """
     j = len(ring)
     a = ring - np.roll(ring, 1, axis=0)
@@ -311,22 +315,16 @@ def _border_corners(ring):
     cosang = np.einsum("ij,ij->i", a, b) / np.maximum(
         np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-300)
     turn = np.degrees(np.arccos(np.clip(cosang, -1, 1)))
+    beside = np.maximum(np.roll(turn, 1), np.roll(turn, -1))
+    corner = (turn >= CORNER_TURN_DEG) & (turn > CORNER_CONTRAST * beside)
     sep = max(1, j // 8)
     chosen = []
     for i in np.argsort(-turn):
-        if turn[i] < CORNER_TURN_DEG or len(chosen) == 4:
+        if not corner[i] or len(chosen) == 4:
             break
         if all(min(abs(i - c), j - abs(i - c)) >= sep for c in chosen):
             chosen.append(int(i))
-    if len(chosen) == 4:
-        return sorted(chosen)
-    start = int(np.argmax(turn))
-    seg = np.linalg.norm(np.roll(ring, -1, axis=0) - ring, axis=1)
-    order = (start + np.arange(j)) % j
-    arc = np.concatenate([[0.0], np.cumsum(seg[order])[:-1]])
-    total = seg.sum()
-    picks = [int(order[np.argmin(np.abs(arc - f * total))]) for f in (0, 0.25, 0.5, 0.75)]
-    return sorted(set(picks))
+    return sorted(chosen) if len(chosen) == 4 else None
 
 
 def _fill_holes(points, triangles):
@@ -387,7 +385,17 @@ def harmonic_parametrization(points, triangles, *, corners=None):
     else:
         pos = {int(v): i for i, v in enumerate(loop)}
         corners = [pos[int(v)] for v in corners]
-    if len(set(corners)) < 4 or len(loop) < 4:
+    if len(loop) < 4:
+        raise ParametrizationError("border too short for a disk map")
+    if corners is None:
+        # A round face (no four corners): its border on the circle inscribed in the unit
+        # square, by chord length. The square's corners then hold no data (the trim
+        # leaves them out), but no part of the face is squeezed into a corner.
+        seg = np.linalg.norm(np.diff(points[np.append(loop, loop[0])], axis=0), axis=1)
+        ang = 2 * np.pi * np.concatenate([[0.0], np.cumsum(seg)[:-1]]) / max(seg.sum(), 1e-300)
+        buv = 0.5 + 0.5 * np.column_stack([np.cos(ang), np.sin(ang)])
+        return _mean_value_interior(points, triangles, loop, buv, {"border": "circle"})
+    if len(set(corners)) < 4:
         raise ParametrizationError("border too short for four corners")
     # Start the loop at the first corner; corners must follow in loop order.
     loop = np.roll(loop, -corners[0])
@@ -404,6 +412,13 @@ def harmonic_parametrization(points, triangles, *, corners=None):
         t = length / length[-1] if length[-1] > 0 else np.linspace(0, 1, len(length))
         a, b = np.array(side_uv[s][0], float), np.array(side_uv[s][1], float)
         buv[i0:i1] = a + t[:-1, None] * (b - a)
+    return _mean_value_interior(points, triangles, loop, buv, {"border": "square"})
+
+
+def _mean_value_interior(points, triangles, loop, buv, info):
+    """The mean-value map with the border ``loop`` fixed at ``buv`` (Floater 2003): the
+    interior solves one sparse system per coordinate."""
+    n = len(points)
     w = _weight_matrix(triangles, _mean_value_weights(points, triangles), n)
     is_b = np.zeros(n, dtype=bool)
     is_b[loop] = True
@@ -417,7 +432,7 @@ def harmonic_parametrization(points, triangles, *, corners=None):
         solve = spla.factorized(lap.tocsc())
         uv[inner, 0] = solve(rhs[:, 0])
         uv[inner, 1] = solve(rhs[:, 1])
-    return Parametrization("harmonic", uv)
+    return Parametrization("harmonic", uv, info=dict(info))
 
 
 def _mean_value_weights(points, triangles):

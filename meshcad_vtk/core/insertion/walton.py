@@ -608,13 +608,40 @@ def walton_points(points, triangles, *, normals=None, level="centroid", boundary
     setup = _setup(points, triangles, normals, boundary_tangents)
     if len(setup.tri) == 0:
         return np.zeros((0, 3))
+    corners = setup.pts[setup.tri]  # (m, 3, 3)
+    longest = np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2).max(axis=1)
     if lvl == "centroid":
-        return evaluate_patches(_build(setup), np.full((1, 3), 1.0 / 3.0))[:, 0]
-    parts = [_edge_points(setup, lvl)]
+        bary = np.full((1, 3), 1.0 / 3.0)
+        new = evaluate_patches(_build(setup), bary)[:, 0]
+        return _within_reach(new, corners.mean(axis=1), longest)
+    edge = _edge_points(setup, lvl)
+    e = setup.topo.edges
+    f = (np.arange(1, lvl) / lvl)[None, :, None]
+    a, b = setup.pts[e[:, 0]][:, None], setup.pts[e[:, 1]][:, None]
+    flat_edge = (a * (1 - f) + b * f).reshape(-1, 3)
+    length = np.repeat(np.linalg.norm(setup.pts[e[:, 1]] - setup.pts[e[:, 0]], axis=1), lvl - 1)
+    parts = [_within_reach(edge, flat_edge, length)]
     inner = _lattice_interior(lvl)
     if len(inner):
-        parts.append(evaluate_patches(_build(setup), inner).reshape(-1, 3))
+        new = evaluate_patches(_build(setup), inner)  # (m, q, 3)
+        flat = np.einsum("qk,mkd->mqd", inner, corners)
+        parts.append(_within_reach(new, flat, longest[:, None]).reshape(-1, 3))
     return np.concatenate(parts, axis=0)
+
+
+#: A patch point farther than this share of its triangle's longest edge from the flat
+#: point is no surface the nodes describe (a circle's arc between normals 90 degrees apart
+#: bulges 0.2 of its chord), but a patch that normals at odds with their triangles threw
+#: off: the flat point stands in for it.
+WALTON_REACH = 0.5
+
+
+def _within_reach(new, flat, size):
+    """``new`` points, the flat ones where a new point is beyond WALTON_REACH x size."""
+    far = np.linalg.norm(new - flat, axis=-1) > WALTON_REACH * np.asarray(size)
+    if np.any(far):
+        new = np.where(far[..., None], flat, new)
+    return new
 
 
 def insert_points(points, triangles, *, method="walton", level="centroid", normals=None,
