@@ -166,6 +166,8 @@ def _summary(rec, out):
                 f"  face {f['id']:>4}: net {f['control_net'][0]}x{f['control_net'][1]:<3} "
                 f"fit max {f['fit_max_dist']:.3g} (mrms {f['fit_mrms']:.3g}), tolerance "
                 f"{f['tolerance']:.3g}: {f['status']}; chordal max {f['chordal_max_dist']:.3g}")
+        if f.get("note"):
+            lines.append(f"        {f['note']}")
     if m.get("valid") is not None:
         lines.append(f"B-rep: valid={m['valid']} solids={m['solids']} shells={m['shells']} "
                      f"faces={m['faces']} max edge tolerance={m['max_edge_tolerance']:.3g} "

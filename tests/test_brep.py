@@ -228,6 +228,35 @@ def test_a_face_the_kernel_cannot_build_is_reported_and_the_rest_written(tmp_pat
     assert count(read_step(step), "FACE") == 6
 
 
+def test_a_face_the_kernel_cannot_build_on_one_base_is_refitted_on_the_next(tmp_path, monkeypatch):
+    """The kernel refuses face 3 on the base it was first fitted on: the B-rep refits it on
+    its next base, and the model is a valid solid again, the face's report saying why."""
+    import meshcad_vtk.cad.brep as brep_mod
+    from meshcad_vtk.errors import KernelError
+
+    real = brep_mod._make_face
+    first = {}
+
+    def refuses_first_base(b, face, surface, *args):
+        base = first.setdefault(face.id, surface.fit_report.base)
+        if face.id == 3 and surface.fit_report.base == base:
+            raise KernelError("simulated kernel failure")
+        return real(b, face, surface, *args)
+
+    monkeypatch.setattr(brep_mod, "_make_face", refuses_first_base)
+    rep = tmp_path / "r.json"
+    code = main(["reconstruct", os.path.join(DATA, "block_hole_ccx.frd"), "-o",
+                 str(tmp_path / "o.step"), "--report", str(rep)])
+    r = json.loads(rep.read_text())
+    assert code == 0 and r["model"]["valid"] and r["model"]["solids"] == 1
+    face = next(f for f in r["faces"] if f["id"] == 3)
+    assert face["status"] != "failed" and face["base"] != first[3]
+    assert f"the {first[3]} one failed (B-rep: simulated kernel failure)" in face["note"]
+    assert all(not f["note"] for f in r["faces"] if f["id"] != 3)
+    # The refit still meets the face's nodes within the mesh's own chordal error.
+    assert face["fit_max_dist"] <= face["chordal_max_dist"]
+
+
 def test_reconstruct_takes_its_options_once_and_checks_them_first(tmp_path):
     import meshcad_vtk
     from meshcad_vtk import FitOptions
@@ -256,11 +285,14 @@ def test_reconstruct_takes_its_options_once_and_checks_them_first(tmp_path):
 def test_a_gap_makes_the_model_invalid_and_blames_its_face(tmp_path, capsys, monkeypatch):
     """A surface moved off its edge curves by 1% of the diagonal: OCCT's own check may
     pass (the edges get wide tolerances), but the model check does not."""
+    import meshcad_vtk.cad.model as cad_model
     import meshcad_vtk.core.model as model_mod
     from meshcad_vtk.cad.model import EDGE_TOLERANCE_LIMIT
 
     path = os.path.join(DATA, "block_hole_ccx.frd")
     rec = reconstruct(path)
+    # No refit: it would fit the face afresh, without the gap this test makes.
+    monkeypatch.setattr(cad_model, "BREP_RETRIES", 0)
     victim = rec.faces[2]
     shift = 0.01 * rec.mesh.diagonal
     victim.surface.control_points = victim.surface.control_points + shift * np.array([0, 0, 1.0])

@@ -315,7 +315,16 @@ def test_feature_angle_validation(bad):
 def test_feature_angle_controls_segmentation():
     mesh = tube_mesh(nt=16)  # neighbouring wall quads meet at 22.5 degrees
     assert len(faces_from_mesh(mesh, feature_angle=30.0)) == 4
-    assert len(faces_from_mesh(mesh, feature_angle=20.0)) == 2 + 2 * 16
+    # Below 22.5 degrees the growth cuts each wall into its 16 strips; their nodes lie on
+    # one cylinder, so they are one face again.
+    from meshcad_vtk.core.topology import faces as faces_mod
+    from meshcad_vtk.core.topology.boundary import MeshEdges
+
+    b = boundary_surface(mesh)
+    strips = faces_mod._grow(b, MeshEdges(b.triangles, len(b.points)),
+                             np.ones(len(b.triangles), dtype=bool), np.cos(np.radians(20.0)))
+    assert len(np.unique(strips)) == 2 + 2 * 16
+    assert len(faces_from_mesh(mesh, feature_angle=20.0)) == 4
     # Nearly flat everywhere allowed: the whole closed surface is one face without border.
     # The whole closed surface would be one face without a border, which no B-rep face
     # can trim: it is cut in two across its longest axis, each half with one loop.

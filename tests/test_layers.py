@@ -147,7 +147,7 @@ def test_the_private_name_check_sees_one():
 def test_core_uses_numpy_and_scipy_only():
     stdlib_ok = {"__future__", "math", "numbers", "warnings", "dataclasses", "functools", "os",
                  "time", "json", "itertools", "collections", "typing", "concurrent",
-                 "multiprocessing", "tempfile", "contextlib"}
+                 "multiprocessing", "tempfile", "contextlib", "heapq"}
     for path in (PKG / "core").rglob("*.py"):
         for mod in _imports(path):
             top = mod.split(".")[0]

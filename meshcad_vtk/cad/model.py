@@ -7,6 +7,7 @@ and the VTK STEP writer, which rebuilds a Model from FitFaces' blocks without re
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -16,21 +17,75 @@ from ..core.topology.faces import FREE_BORDER
 from ..errors import MeshcadError
 
 
+#: Rounds of refitting the faces the B-rep could not build (or its check failed) on
+#: another base: each round tries each such face's next base, so two reach every
+#: alternative a face usually has (a tube: cylinder, annulus; a disk: plane, harmonic).
+BREP_RETRIES = 2
+
+
 def build_brep(model):
     """Trim the fitted faces by their shared edge curves and sew them into shells/solids.
 
-    A face the kernel cannot build is marked failed in ``model.faces`` (status, reason,
-    no surface) and the rest carries on; its neighbours then end on free edges (an open
-    shell). Each built face gets its ``max_edge_tolerance``; ``model.timings["brep"]``
-    the seconds.
+    A face the kernel cannot build, or that the model check blames, is fitted again on
+    its next base (:data:`BREP_RETRIES` rounds) and the B-rep rebuilt; the best round
+    (fewest failed faces, then a valid model, then the smallest gap) is kept. A face
+    that still fails is marked failed in ``model.faces`` (status, reason; no surface if
+    the kernel could not build it) and the rest carries on; its neighbours then end on
+    free edges (an open shell). Each built face gets its ``max_edge_tolerance``;
+    ``model.timings["brep"]`` the seconds.
 
     Returns
     -------
     meshcad_vtk.cad.brep.BRep
     """
-    from .brep import build_brep as build
+    from ..core.model import refit_face
 
     t0 = time.perf_counter()
+    if not any(f.ok for f in model.faces):
+        raise MeshcadError("no face was fitted, so there is no B-rep to build.")
+    original = list(model.faces)
+    fits = list(original)
+    tried = {}
+    best = None
+    for round_ in range(BREP_RETRIES + 1):
+        # Each round builds on copies: a round that does worse leaves no trace.
+        model.faces = [replace(f) for f in fits]
+        brep = _build_once(model)
+        score = (len(model.failed), not brep.valid, brep.max_edge_tolerance)
+        if best is None or score < best[0]:
+            best = (score, brep, model.faces, list(fits))
+        bad = [i for i, f in enumerate(model.faces)
+               if f.status == "failed" and f.reason.startswith("B-rep") and fits[i].ok]
+        if not bad or round_ == BREP_RETRIES:
+            break
+        changed = False
+        for i in bad:  # loop over the failed faces (a few)
+            used = tried.setdefault(fits[i].id, set())
+            used.add(fits[i].surface.fit_report.base)
+            new = refit_face(model, fits[i], used)
+            if new is not None:
+                new.note = (f"refitted on the {new.surface.fit_report.base} base: the "
+                            f"{fits[i].surface.fit_report.base} one failed "
+                            f"({model.faces[i].reason})")
+                fits[i] = new
+                changed = True
+        if not changed:
+            break
+    _, brep, faces, used = best
+    # The caller's FaceResults stay the model's where their fit was kept.
+    for i, f in enumerate(faces):
+        if used[i] is original[i]:
+            original[i].__dict__.update(f.__dict__)
+            faces[i] = original[i]
+    model.faces = faces
+    model.timings["brep"] = time.perf_counter() - t0
+    return brep
+
+
+def _build_once(model):
+    """One B-rep of the model's fitted faces, and the model check on it."""
+    from .brep import build_brep as build
+
     ok = [f for f in model.faces if f.ok]
     if not ok:
         raise MeshcadError("no face was fitted, so there is no B-rep to build.")
@@ -50,7 +105,6 @@ def build_brep(model):
         else:
             f.max_edge_tolerance = fb.max_edge_tolerance
     check_model(model, brep)
-    model.timings["brep"] = time.perf_counter() - t0
     return brep
 
 

@@ -59,6 +59,8 @@ class FaceResult:
     deviation: object = None
     insert_seconds: float = 0.0
     max_edge_tolerance: float | None = None
+    #: Why the face was refitted on another base (the B-rep could not trim it), or "".
+    note: str = ""
 
     @property
     def ok(self):
@@ -101,6 +103,7 @@ class FaceResult:
             "seconds": round(self.seconds, 4),
             "status": self.status,
             "reason": self.reason,
+            "note": self.note,
         })
         return out
 
@@ -264,12 +267,12 @@ def face_points(face, options=None):
                          normals=nrm)
 
 
-def fit_face(face, options, *, constraints=None):
+def fit_face(face, options, *, constraints=None, bases=None):
     """Insert points on one face and fit its surface; never raises for a bad face.
 
     ``options`` is a :class:`FitOptions`. ``constraints`` (s, 3): points on the face's
     edge curves, fitted with weight :data:`EDGE_WEIGHT` so that the surface meets its
-    B-rep edges.
+    B-rep edges. ``bases``: the bases to choose from (default all).
 
     Returns
     -------
@@ -290,7 +293,7 @@ def fit_face(face, options, *, constraints=None):
             pts = np.concatenate([pts, constraints])
         surf = fit_surface(pts, degree=options.degree, control_points=options.control_points,
                            tolerance=options.tolerance, triangles=tri, weights=weights,
-                           smoothing=options.smoothing,
+                           smoothing=options.smoothing, bases=bases,
                            holdout=None if loop else _holdout(face, options))
         rep = surf.fit_report
         uv = None if loop else rep.uv[: len(face.points)]
@@ -303,6 +306,31 @@ def fit_face(face, options, *, constraints=None):
         fr.status, fr.reason = "failed", f"{type(exc).__name__}: {exc}"
     fr.seconds = time.perf_counter() - t0
     return fr
+
+
+#: Every base a face may be fitted on (:func:`~meshcad_vtk.core.fitting.param.parametrize`).
+BASES = ("plane", "cylinder", "harmonic", "annulus")
+
+
+def refit_face(model, fr, exclude):
+    """``fr`` fitted again on a base not in ``exclude`` (the ones the B-rep could not trim),
+    to the model's edge curves; None when no other base maps the face.
+
+    Returns
+    -------
+    FaceResult or None
+    """
+    from .edges import curve_samples
+
+    bases = tuple(b for b in BASES if b not in exclude)
+    if not bases or fr.face is None:
+        return None
+    constraints = curve_samples(fr.face, model.chains) if model.chains else None
+    new = fit_face(fr.face, model.options, constraints=constraints, bases=bases)
+    rep = getattr(new.surface, "fit_report", None)
+    if rep is None or rep.base not in bases:
+        return None  # no other base: the fit fell back to a plane patch
+    return new
 
 
 def _holdout(face, options):

@@ -123,19 +123,20 @@ def _validate(points, degree, size, tolerance, triangles):
     return p, (ku, kv), size, tolerance, triangles
 
 
-def _base(points, triangles):
+def _base(points, triangles, kinds=None):
     """Base parametrization of the fitted points, extended to points off the triangles."""
+    kw = {} if kinds is None else {"kinds": tuple(kinds)}
     if triangles is None or len(triangles) == 0:
-        return parametrize(points, None)
+        return parametrize(points, None, **kw)
     used = np.zeros(len(points), dtype=bool)
     used[triangles.ravel()] = True
     if used.all():
-        return parametrize(points, triangles)
+        return parametrize(points, triangles, **kw)
     # Parametrize the triangulated points, then place the others by barycentric transfer.
     idx = np.flatnonzero(used)
     remap = np.full(len(points), -1)
     remap[idx] = np.arange(len(idx))
-    sub = parametrize(points[idx], remap[triangles])
+    sub = parametrize(points[idx], remap[triangles], **kw)
     uv_full = np.zeros((len(points), 2))
     uv_full[idx] = sub.uv
     extra = np.flatnonzero(~used)
@@ -390,7 +391,7 @@ def _select(p, g, degree, periodic_u, *, smoothing, weights, lm_iterations, tole
 
 def fit_surface(points, *, degree=3, control_points=None, tolerance=None, triangles=None,
                 parametrization=None, lm_iterations=8, smoothing=SMOOTHING, weights=None,
-                holdout=None, size=None):
+                holdout=None, size=None, bases=None):
     """Fit a B-spline surface to points.
 
     Parameters
@@ -427,6 +428,10 @@ def fit_surface(points, *, degree=3, control_points=None, tolerance=None, triang
         dense enough for the growth to the tolerance.
     size : int or (int, int), optional
         Deprecated name of ``control_points``.
+    bases : sequence of str, optional
+        The bases to choose from (:func:`~meshcad_vtk.core.fitting.param.parametrize`'s
+        ``kinds``; default all): the B-rep refits a face its kernel could not trim on
+        the others.
 
     Returns
     -------
@@ -457,7 +462,7 @@ def fit_surface(points, *, degree=3, control_points=None, tolerance=None, triang
     if len(p) < (ku + 1) * (kv + 1) and size is None:
         return _plane_patch(p, tolerance, t0, f"only {len(p)} points: plane patch")
     try:
-        base = parametrization if parametrization is not None else _base(p, triangles)
+        base = parametrization if parametrization is not None else _base(p, triangles, bases)
     except ParametrizationError as exc:
         surf = _plane_patch(p, tolerance, t0, f"no parametrization ({exc}): plane patch")
         return surf

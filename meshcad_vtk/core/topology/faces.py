@@ -26,6 +26,7 @@ from ..options import OPTIONS
 from .boundary import (Boundary, MeshEdges, border_cycles, boundary_surface, components,
                        unique_rows)
 from .mesh import SURFACE_CELLS, VOLUME_CELLS, FEMesh
+from .primitives import keep_real_junctions, merge_curved_regions
 from ...errors import InputError, MeshcadWarning
 
 __all__ = [
@@ -396,11 +397,18 @@ def partition(boundary: Boundary, mesh: FEMesh, *, face_array: str | None = None
     untagged = labels < 0
     if np.any(untagged):
         comp = _grow(boundary, edges, untagged, cos_feature)
+        # A coarse hole or boss cut into strips by the feature angle is one face again
+        # when the strips' nodes lie on one cone, cylinder or sphere.
+        h1, h2 = edges.manifold_pairs()
+        comp = merge_curved_regions(boundary.points, boundary.triangles, comp,
+                                    active=untagged, t1=edges.tri[h1], t2=edges.tri[h2])
         if split:
             # Tagged triangles are regions of their own that the split leaves alone.
             regions = np.where(untagged, comp, m + labels)
-            comp = _segment.curvature_split(boundary.points, boundary.triangles, regions,
-                                            active=untagged)
+            cut = _segment.curvature_split(boundary.points, boundary.triangles, regions,
+                                           active=untagged)
+            comp = keep_real_junctions(boundary.points, boundary.triangles, regions, cut,
+                                       t1=edges.tri[h1], t2=edges.tri[h2])
         _, fresh = np.unique(comp[untagged], return_inverse=True)
         base = int(labels.max()) + 1 if not np.all(untagged) else 0
         labels[untagged] = base + fresh.ravel()
