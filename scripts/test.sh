@@ -22,6 +22,10 @@ python3 -m venv .venv
 .venv/bin/pip install -q -e '.[test]'
 echo "== tests, venv: $(.venv/bin/python -c 'import numpy, scipy; print("numpy", numpy.__version__, "scipy", scipy.__version__)')"
 .venv/bin/python -m pytest -q -p no:cacheprovider tests
+echo "== corpus: the CI subset (20 quick cases, seed 2; floors in bench/corpus/ci_floors.json)"
+ci_dir="$(mktemp -d)"
+.venv/bin/python -m bench.corpus ci "$ci_dir" --floors bench/corpus/ci_floors.json
+rm -rf "$ci_dir"
 echo "== tests, Debian /usr/bin/python3: $(/usr/bin/python3 -c 'import numpy, scipy; print("numpy", numpy.__version__, "scipy", scipy.__version__)')"
 # OCP (cad/) and gmsh are not in Debian's Python; their tests run in the venv above.
-/usr/bin/python3 -m pytest -q -p no:cacheprovider tests --ignore=tests/test_cad.py --ignore=tests/test_brep.py --ignore=tests/test_digests.py --ignore=tests/test_vtk_convert.py --ignore=tests/test_vtk_filters.py --ignore=tests/test_paraview.py --ignore=tests/test_corpus.py
+/usr/bin/python3 -m pytest -q -p no:cacheprovider tests --ignore=tests/test_cad.py --ignore=tests/test_brep.py --ignore=tests/test_digests.py --ignore=tests/test_vtk_convert.py --ignore=tests/test_vtk_filters.py --ignore=tests/test_paraview.py --ignore=tests/test_corpus.py --ignore=tests/test_coarse_samples.py

@@ -319,8 +319,25 @@ def test_a_gap_makes_the_model_invalid_and_blames_its_face(tmp_path, capsys, mon
     assert code == 3 and step.exists() and report["model"]["valid"] is False
 
 
-def test_the_volume_check_takes_the_fitted_faces_signed_volume_into_account():
+def test_a_gap_that_sewing_opens_makes_the_model_invalid():
+    """Every face meets its own edges, but the sewn model has a wide edge (sewing merged
+    two edges far apart): still a gap, so the model is invalid and a face is blamed."""
+    from meshcad_vtk.cad.model import EDGE_TOLERANCE_LIMIT, check_model
+
+    rec = reconstruct(os.path.join(DATA, "exact_block_tet4.msh"))
+    brep = rec.build_brep()
+    assert brep.valid, brep.problems
+    limit = EDGE_TOLERANCE_LIMIT * rec.mesh.diagonal
+    assert max(f.max_edge_tolerance for f in brep.faces_built.values()) < limit
+    brep.max_edge_tolerance = 2.0 * limit
+    problems = check_model(rec, brep)
+    assert problems and "edge tolerance" in problems[0] and not brep.valid
+    assert len(rec.failed) == 1 and "sewn" in rec.failed[0].reason
+
+
+def test_the_volume_check_takes_the_fitted_faces_signed_volume_into_account(monkeypatch):
     """The solids' volume against the mesh's plus what the fitted faces explain."""
+    import meshcad_vtk.cad.model as cad_model
     from meshcad_vtk.cad.model import VOLUME_SLACK, check_model
     from meshcad_vtk.core.model import mesh_volume
 
@@ -334,7 +351,30 @@ def test_the_volume_check_takes_the_fitted_faces_signed_volume_into_account():
     assert abs(brep.volume - explained) < 0.2 * VOLUME_SLACK * mesh_vol
     assert abs(brep.volume - explained) < abs(brep.volume - mesh_vol)
     # A solid 2% too large beyond that is caught, and a face blamed.
-    brep.volume = explained * (1 + 4 * VOLUME_SLACK)
+    wrong = explained * (1 + 4 * VOLUME_SLACK)
+    monkeypatch.setattr(cad_model, "_remeasure", lambda brep, reference: wrong)
     problems = check_model(rec, brep)
     assert problems and "volume" in problems[0] and not brep.valid
     assert len(rec.failed) == 1 and "area" in rec.failed[0].reason
+
+
+def test_the_volume_is_the_gauss_rule_nearer_the_sampled_surfaces():
+    """OCCT's fixed Gauss rule is 1.6% off on a coarse sphere's two trimmed halves; the
+    model's volume is then its adaptive rule's, the one nearer the volume the fitted
+    surfaces bound (sampled over their meshes), and both are near the exact sphere."""
+    from meshcad_vtk.cad.brep import shape_volume
+    from meshcad_vtk.cad.model import _sampled
+
+    from helpers import icosphere
+    from meshcad_vtk.core.topology.mesh import FEMesh
+    from meshcad_vtk.errors import MeshcadWarning
+
+    v, f = icosphere(3)  # the fixed rule: +5.4% measured, the adaptive one -0.007%
+    r = 10.0
+    with pytest.warns(MeshcadWarning, match="no border"):
+        rec = reconstruct(FEMesh(points=r * v, cells={"triangle": f}))
+    brep = rec.build_brep()
+    exact = 4.0 / 3.0 * np.pi * r ** 3
+    _, sampled = _sampled(rec)
+    assert abs(brep.volume - sampled) <= abs(shape_volume(brep.shape) - sampled)
+    assert abs(brep.volume / exact - 1.0) < 2e-3

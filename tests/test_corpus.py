@@ -202,3 +202,13 @@ def test_closest_is_exact_on_uneven_triangulations():
     d, _ = Closest(pts, tri).nearest(q)
     ref = TriangleMesh(pts, tri).closest(q, k=len(tri))[0]
     assert np.abs(d - ref).max() < 1e-12
+
+
+def test_ci_floors_fail_a_target_that_passes_fewer_runs():
+    from bench.corpus.__main__ import below_floors
+
+    summary = {"tagged": {"passed": 9, "n": 10}, "vol1%": {"passed": 12, "n": 20}}
+    assert below_floors(summary, {"tagged": 9, "vol1%": 12}) == []
+    low = below_floors(summary, {"tagged": 10, "seg": 1})
+    # A target that no run reached counts as 0 passes.
+    assert low == ["seg: 0 runs pass, the floor is 1", "tagged: 9 runs pass, the floor is 10"]

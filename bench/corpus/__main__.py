@@ -4,7 +4,7 @@
     python -m bench.corpus run OUT [--jobs N] [--subset K] [--inputs msh,vtu,inp]
                                [--json RESULT.json] [--timeout S] [-- meshcad options]
     python -m bench.corpus score CASE_DIR STEP_FILE [--report R.json]
-    python -m bench.corpus ci OUT [--jobs N]
+    python -m bench.corpus ci OUT [--jobs N] [--floors FLOORS.json]
 """
 
 from __future__ import annotations
@@ -62,7 +62,21 @@ def _parser():
     c.add_argument("out", type=Path)
     c.add_argument("--jobs", type=int, default=2)
     c.add_argument("--json", type=Path)
+    c.add_argument("--floors", type=Path,
+                   help="JSON {target: passes}: exit 1 if a target passes fewer runs")
     return p
+
+
+def below_floors(summary, floors):
+    """The targets whose pass count fell under its floor (a ratchet: the floors are the
+    counts last measured, raised as the engine improves, never lowered to let a change
+    in), as lines naming the target, the count and the floor."""
+    out = []
+    for name, floor in sorted(floors.items()):
+        got = summary.get(name, {}).get("passed", 0)
+        if got < floor:
+            out.append(f"{name}: {got} runs pass, the floor is {floor}")
+    return out
 
 
 def _report(result, json_path):
@@ -115,6 +129,11 @@ def main(argv=None):
                          alternate=True)
         _report(res, args.json)
         print(f"\nci: {time.perf_counter() - t0:.1f} s wall")
+        if args.floors:
+            low = below_floors(res["summary"], json.loads(args.floors.read_text()))
+            for line in low:
+                print(f"ci: below the floor: {line}", file=sys.stderr)
+            return 1 if low else 0
         return 0
     return 2
 

@@ -314,14 +314,27 @@ def _shapes(shape, kind):
     return [m.FindKey(i) for i in range(1, m.Extent() + 1)]
 
 
-def _volume(solid):
+def _volume(solid, diagonal):
+    """Volume and centre of mass of a solid: the median of OCCT's fixed and adaptive Gauss
+    rules and its triangulation at 1e-4 of the diagonal. Each has failed alone (the fixed
+    rule 1.6% off on a sphere's trimmed halves, the adaptive one on a tube's seamed face,
+    the triangulation on faces with gaps); two have always agreed."""
     from OCP.BRepGProp import BRepGProp
+    from OCP.BRepMesh import BRepMesh_IncrementalMesh
     from OCP.GProp import GProp_GProps
 
     props = GProp_GProps()
     BRepGProp.VolumeProperties_s(solid, props)
     c = props.CentreOfMass()
-    return float(props.Mass()), np.array([c.X(), c.Y(), c.Z()])
+    values = [float(props.Mass())]
+    props = GProp_GProps()
+    BRepGProp.VolumeProperties_s(solid, props, 1e-9)
+    values.append(float(props.Mass()))
+    BRepMesh_IncrementalMesh(solid, 1e-4 * diagonal, False, 0.5, False)
+    props = GProp_GProps()
+    BRepGProp.VolumeProperties_s(solid, props, False, False, True)
+    values.append(float(props.Mass()))
+    return float(np.median(values)), np.array([c.X(), c.Y(), c.Z()])
 
 
 def _max_edge_tolerance(shape):
@@ -396,7 +409,7 @@ def _topology(truth, shape, faces):
     if solids:
         centres = truth.body_centres()
         for s in solids:
-            vol, c = _volume(s)
+            vol, c = _volume(s, truth.diagonal)
             total += vol
             k = int(np.argmin(np.linalg.norm(centres - c, axis=1)))
             body_faces[k] = (body_faces[k] or 0) + len(_shapes(s, "FACE"))

@@ -44,7 +44,7 @@ class BRep:
         What the checker flagged, per face where it can tell.
     max_edge_tolerance : float
     volume : float or None
-        Sum over the solids; None without a solid.
+        Sum over the solids (:func:`shape_volume`); None without a solid.
     faces_built : dict[int, FaceBuild]
     """
 
@@ -86,14 +86,43 @@ def edge_tolerances(shape):
     return worst
 
 
-def face_area(shape):
-    """Area of a (trimmed) face or shape (BRepGProp surface properties)."""
+#: Relative error bound of OCCT's adaptive integration. Neither of OCCT's Gauss rules is
+#: right everywhere: the fixed one was 0.7% (area) and 1.6% (volume) off on a hemisphere
+#: trimmed by a loop that touches its domain's sides, the adaptive one 0.6% on a tube's
+#: seamed face, each while the other agreed with the surfaces sampled over the faces'
+#: meshes. So a reference (those samples) picks between them.
+GPROP_EPS = 1e-9
+#: Below this relative difference from the reference the fixed rule is taken as it is.
+GPROP_AGREE = 1e-3
+
+
+def _measure(shape, kind, reference, adaptive=False):
     from OCP.BRepGProp import BRepGProp
     from OCP.GProp import GProp_GProps
 
+    rule = BRepGProp.SurfaceProperties_s if kind == "area" else BRepGProp.VolumeProperties_s
     props = GProp_GProps()
-    BRepGProp.SurfaceProperties_s(shape, props)
-    return float(props.Mass())
+    if adaptive:
+        rule(shape, props, GPROP_EPS)
+        return float(props.Mass())
+    rule(shape, props)
+    fixed = float(props.Mass())
+    if reference is None or abs(fixed - reference) <= GPROP_AGREE * abs(reference):
+        return fixed
+    other = _measure(shape, kind, None, adaptive=True)
+    return min((fixed, other), key=lambda x: abs(x - reference))
+
+
+def face_area(shape, reference=None):
+    """Area of a trimmed face or a shape (OCCT's fixed Gauss rule, or its adaptive one
+    where that comes closer to ``reference``: see GPROP_EPS)."""
+    return _measure(shape, "area", reference)
+
+
+def shape_volume(shape, reference=None, *, adaptive=False):
+    """Volume of a solid, as :func:`face_area` measures areas (``adaptive``: that rule
+    only)."""
+    return _measure(shape, "volume", reference, adaptive)
 
 
 def count(shape, kind):
@@ -499,9 +528,7 @@ def build_brep(items, plan, *, precision):
     ocp_classes()  # a clear KernelError when OCP is missing
     from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeSolid, BRepBuilderAPI_Sewing
     from OCP.BRepCheck import BRepCheck_Analyzer
-    from OCP.BRepGProp import BRepGProp
     from OCP.BRepLib import BRepLib
-    from OCP.GProp import GProp_GProps
     from OCP.TopAbs import TopAbs_SHELL
     from OCP.TopExp import TopExp_Explorer
     from OCP.TopoDS import TopoDS, TopoDS_Compound
@@ -556,9 +583,7 @@ def build_brep(items, plan, *, precision):
             solid = ms.Solid()
             if not BRepLib.OrientClosedSolid_s(solid):
                 raise KernelError("the closed shell does not bound a volume (OrientClosedSolid).")
-            props = GProp_GProps()
-            BRepGProp.VolumeProperties_s(solid, props)
-            volume += props.Mass()
+            volume += shape_volume(solid)
             parts.append(solid)
             solids += 1
         else:

@@ -139,7 +139,17 @@ def check_model(model, brep):
         if tol > limit:
             _blame(f, f"B-rep check: an edge of this face is {tol:.3g} from it, above "
                       f"{EDGE_TOLERANCE_LIMIT:g} of the model's diagonal ({limit:.3g})")
-    if any(f.status == "failed" and f.reason.startswith("B-rep check") for f in model.faces):
+    blamed = any(f.status == "failed" and f.reason.startswith("B-rep check")
+                 for f in model.faces)
+    if not blamed and brep.max_edge_tolerance > limit and built:
+        # Sewing widened an edge beyond every face's own: blame the face whose edges were
+        # already the worst (the best guess at which surface leaves the curve).
+        f = max(built, key=lambda f: brep.faces_built[f.id].max_edge_tolerance)
+        _blame(f, f"B-rep check: sewn, an edge of the model is {brep.max_edge_tolerance:.3g} "
+                  f"from its faces, above {EDGE_TOLERANCE_LIMIT:g} of the model's diagonal "
+                  f"({limit:.3g}); this face's edges were the farthest before sewing")
+        blamed = True
+    if blamed:
         problems.append(f"edge tolerance {brep.max_edge_tolerance:.3g} above {limit:.3g} "
                         f"({EDGE_TOLERANCE_LIMIT:g} of the diagonal)")
     closed_mesh = not any(FREE_BORDER in f.face.neighbours for f in model.faces)
@@ -147,6 +157,8 @@ def check_model(model, brep):
         problems.append(f"{brep.shells} bod{'y is' if brep.shells == 1 else 'ies are'} an "
                         "open shell, though the mesh is closed")
     if closed_mesh and brep.solids and not brep.shells:
+        areas, sampled_volume = _sampled(model)
+        brep.volume = _remeasure(brep, sampled_volume)
         mesh_vol = mesh_volume(model.faces)
         explained = mesh_vol + sum(f.deviation.volume_change for f in built if f.deviation)
         if abs(brep.volume - explained) > VOLUME_SLACK * abs(mesh_vol):
@@ -155,7 +167,7 @@ def check_model(model, brep):
                 f"by {100 * (brep.volume - mesh_vol) / mesh_vol:+.2f}%, beyond what the "
                 f"fitted faces explain ({100 * (explained - mesh_vol) / mesh_vol:+.2f}%) and "
                 f"{100 * VOLUME_SLACK:g}%")
-            worst = _worst_area(built, brep)
+            worst = _worst_area(built, brep, areas)
             if worst is not None:
                 f, a_brep, a_mesh = worst
                 _blame(f, f"B-rep check: the trimmed face's area {a_brep:.6g} is not its "
@@ -170,17 +182,53 @@ def _blame(fr, reason):
     fr.status, fr.reason = "failed", reason
 
 
-def _worst_area(built, brep):
+def _mesh_area(fr):
+    p, t = fr.face.points, fr.face.triangles
+    return 0.5 * float(np.linalg.norm(np.cross(p[t[:, 1]] - p[t[:, 0]], p[t[:, 2]] - p[t[:, 0]]),
+                                      axis=1).sum())
+
+
+def _sampled(model):
+    """Per face id the area of its surface sampled over its mesh's (u, v) triangles, and
+    the volume they bound: the references OCCT's measures are checked against
+    (:data:`~meshcad_vtk.cad.brep.GPROP_EPS`)."""
+    pts, tris, data = model.sampled(samples=4)
+    a, b, c = pts[tris[:, 0]], pts[tris[:, 1]], pts[tris[:, 2]]
+    centre = pts.mean(axis=0) if len(pts) else np.zeros(3)
+    volume = float(np.einsum("ij,ij->i", a - centre, np.cross(b - centre, c - centre)).sum()) / 6
+    owner = data["face_id"][tris[:, 0]]
+    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    ids, inv = np.unique(owner, return_inverse=True)
+    return dict(zip(ids.tolist(), np.bincount(inv.ravel(), area).tolist())), volume
+
+
+def _remeasure(brep, reference):
+    """The solids' volume, each by the Gauss rule that comes closer to the reference."""
+    from OCP.TopAbs import TopAbs_SOLID
+    from OCP.TopExp import TopExp_Explorer
+
+    from .brep import GPROP_AGREE, shape_volume
+
+    if abs(brep.volume - reference) <= GPROP_AGREE * abs(reference):
+        return brep.volume
+    solids = []
+    exp = TopExp_Explorer(brep.shape, TopAbs_SOLID)
+    while exp.More():
+        solids.append(exp.Current())
+        exp.Next()
+    adaptive = sum(shape_volume(sol, adaptive=True) for sol in solids)
+    return min((brep.volume, adaptive), key=lambda v: abs(v - reference))
+
+
+def _worst_area(built, brep, areas):
     """The built face whose trimmed area departs most from its mesh's: (face, B-rep area,
     mesh area), or None."""
     from .brep import face_area
 
     worst, out = -1.0, None
     for f in built:
-        p, t = f.face.points, f.face.triangles
-        a_mesh = 0.5 * float(np.linalg.norm(np.cross(p[t[:, 1]] - p[t[:, 0]],
-                                                     p[t[:, 2]] - p[t[:, 0]]), axis=1).sum())
-        a_brep = face_area(brep.faces_built[f.id].shape)
+        a_mesh = _mesh_area(f)
+        a_brep = face_area(brep.faces_built[f.id].shape, reference=areas.get(f.id))
         rel = abs(a_brep - a_mesh) / max(a_mesh, 1e-300)
         if rel > worst:
             worst, out = rel, (f, a_brep, a_mesh)

@@ -12,14 +12,14 @@ Everything here is numpy; :mod:`meshcad_vtk.cad.brep` turns the plan into OCCT s
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from .spline.curves import chord_parameters, fit_edge_curve
 
 __all__ = ["Chain", "Piece", "FaceLoops", "EdgePlan", "edge_chains", "curve_samples",
-           "plan_edges"]
+           "blend_soft_chains", "plan_edges"]
 
 #: Candidate seam positions tried per periodic face (the one crossing fewest loop
 #: segments, farthest from a node, wins).
@@ -43,6 +43,9 @@ class Chain:
         Curve parameter of each node.
     splits : list of float
         Extra vertices (seam crossings), as curve parameters.
+    soft : bool
+        Its two faces meet tangentially along it (:func:`edge_chains`): its curve is
+        where their surfaces meet (:func:`blend_soft_chains`), not the path of its nodes.
     """
 
     key: tuple
@@ -51,6 +54,7 @@ class Chain:
     curve: object
     params: np.ndarray
     splits: list = field(default_factory=list)
+    soft: bool = False
 
     def breaks(self):
         """Sorted vertex parameters of the chain's pieces, last = first + 1 if closed."""
@@ -177,7 +181,69 @@ def _choose_seam(us_loops, wraps):
 CURVE_SHARE = 0.1
 
 
-def edge_chains(faces, *, degree=3, tolerance=None):
+def _chain_tolerances(faces, tolerance):
+    """Per chain key: the smallest fit tolerance of its faces (absolute)."""
+    from .fitting.fit import DEFAULT_RELATIVE_TOLERANCE
+
+    chain_tol = {}
+    for f in faces:
+        if tolerance is not None:
+            tol = tolerance
+        else:
+            tol = DEFAULT_RELATIVE_TOLERANCE * float(np.linalg.norm(f.points.max(0) - f.points.min(0)))
+        for cl in f.neighbours.values():
+            for c in cl:
+                key = tuple(int(x) for x in c)
+                chain_tol[key] = min(chain_tol.get(key, np.inf), tol)
+    return chain_tol
+
+
+def _owners(faces):
+    """Per chain key: the ids of the faces that hold it."""
+    out = {}
+    for f in faces:
+        for cl in f.neighbours.values():
+            for c in cl:
+                out.setdefault(tuple(int(x) for x in c), []).append(f.id)
+    return out
+
+
+def _tangent_chains(faces, keys, n, feature_angle):
+    """The chains (of ``keys``) along which their two faces' facets meet at a mean
+    dihedral angle under ``feature_angle`` (degrees)."""
+    edge_normals = {}
+    for f in faces:  # loop over faces (a few hundred at most)
+        g = f.vertex_index[f.triangles]
+        c = f.points[f.triangles]
+        nrm = np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0])
+        nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-300)
+        e = np.concatenate([g[:, [0, 1]], g[:, [1, 2]], g[:, [2, 0]]])
+        code = np.minimum(e[:, 0], e[:, 1]) * n + np.maximum(e[:, 0], e[:, 1])
+        order = np.argsort(code, kind="stable")
+        edge_normals[f.id] = (code[order], np.tile(nrm, (3, 1))[order])
+    owners = _owners(faces)
+    cos_limit = np.cos(np.radians(feature_angle))
+    soft = set()
+    for key in keys:  # loop over chains (a few per face)
+        ids = owners.get(key, [])
+        if len(ids) != 2 or any(i not in edge_normals for i in ids):
+            continue  # a free border, or a face not given
+        k = np.asarray(key, dtype=np.int64)
+        code = np.minimum(k[:-1], k[1:]) * n + np.maximum(k[:-1], k[1:])
+        normals = []
+        for i in ids:
+            codes, nrm = edge_normals[i]
+            j = np.clip(np.searchsorted(codes, code), 0, len(codes) - 1)
+            if not np.array_equal(codes[j], code):
+                break
+            normals.append(nrm[j])
+        else:
+            if np.mean(np.einsum("ij,ij->i", normals[0], normals[1])) > cos_limit:
+                soft.add(key)
+    return soft
+
+
+def edge_chains(faces, *, degree=3, tolerance=None, feature_angle=None):
     """One curve per distinct shared chain of the faces (method.md step 5).
 
     Parameters
@@ -188,39 +254,107 @@ def edge_chains(faces, *, degree=3, tolerance=None):
         The faces' absolute fit tolerance; default 1e-4 of each face's bounding-box
         diagonal (as :func:`~meshcad_vtk.core.fitting.fit.fit_surface`). Dense chains are
         approximated to :data:`CURVE_SHARE` of the smallest tolerance of their faces.
+    feature_angle : float, optional
+        Degrees. Given, a chain along which its faces' facets meet at a mean dihedral
+        angle under it is ``soft``: the feature angle would not have parted the faces
+        there (a tangent junction, or the cut through a closed face), so the chain is no
+        crease whose nodes trace the edge, only a path of mesh edges (zigzag on a coarse
+        mesh, off both surfaces between its nodes).
 
     Returns
     -------
     dict[tuple, Chain]
         Keyed by the chain's boundary point indices, as both faces hold them.
     """
-    from .fitting.fit import DEFAULT_RELATIVE_TOLERANCE
-
     # Boundary points by their Boundary index (faces share their border nodes).
     n = 1 + max((int(f.vertex_index.max()) for f in faces if len(f.vertex_index)), default=-1)
     gpts = np.zeros((n, 3))
-    face_tol = {}
     for f in faces:
         gpts[f.vertex_index] = f.points
-        diag = float(np.linalg.norm(f.points.max(0) - f.points.min(0)))
-        face_tol[f.id] = tolerance if tolerance is not None else DEFAULT_RELATIVE_TOLERANCE * diag
-    chain_tol = {}
-    for f in faces:
-        for cl in f.neighbours.values():
-            for c in cl:
-                key = tuple(int(x) for x in c)
-                chain_tol[key] = min(chain_tol.get(key, np.inf), face_tol[f.id])
+    chain_tol = _chain_tolerances(faces, tolerance)
+    soft = set() if feature_angle is None else _tangent_chains(faces, chain_tol, n, feature_angle)
     chains = {}
     for key, tol in chain_tol.items():
         pts = gpts[np.asarray(key, dtype=np.int64)]
         curve = fit_edge_curve(pts, degree=degree, tolerance=CURVE_SHARE * tol if tol > 0 else None)
         chains[key] = Chain(key=key, points=pts, closed=key[0] == key[-1], curve=curve,
-                            params=chord_parameters(pts))
+                            params=chord_parameters(pts), soft=key in soft)
     return chains
 
 
-def curve_samples(face, chains, *, per_segment=3):
-    """Points on the curves of a face's edges: at every node and ``per_segment`` between.
+def _sample_params(ch, per_segment):
+    """Curve parameters at every node of a chain and ``per_segment`` between (a closed
+    chain's last node, its first, left out)."""
+    frac = np.arange(per_segment + 1) / (per_segment + 1)
+    p = ch.params
+    t = (p[:-1, None] + np.diff(p)[:, None] * frac[None, :]).ravel()
+    return t if ch.closed else np.append(t, p[-1])
+
+
+def _foot_points(ch, t, face, surface, node_uv):
+    """The chain's curve at t projected on a face's surface, from the uv of its nodes
+    interpolated along the chain (the branch of the face, not the nearest sheet)."""
+    local = np.full(int(face.vertex_index.max()) + 1, -1, dtype=np.int64)
+    local[face.vertex_index] = np.arange(len(face.vertex_index))
+    nuv = node_uv[local[np.asarray(ch.key, dtype=np.int64)]].copy()
+    periodic = bool(surface.periodic[0])
+    if periodic:
+        nuv[:, 0] = np.unwrap(nuv[:, 0] * 2 * np.pi) / (2 * np.pi)
+    u0 = np.interp(t, ch.params, nuv[:, 0])
+    v0 = np.interp(t, ch.params, nuv[:, 1])
+    pts = ch.curve.evaluate(np.mod(t, 1.0) if ch.closed else t)
+    _, _, feet = surface.project(pts, u0=np.mod(u0, 1.0) if periodic else u0, v0=v0)
+    return feet
+
+
+def blend_soft_chains(chains, fits, *, tolerance=None, degree=3, per_segment=3):
+    """Each soft chain's curve moved to where its two faces' surfaces meet.
+
+    A soft chain's nodes lie on both faces, but the path between them is a path of mesh
+    edges: its interpolating curve leaves the surfaces between the nodes (on a coarse
+    sphere cut in two by a sixth of its radius), and two surfaces fitted to it with a
+    large weight bend away from their own nodes. So the faces are first fitted without it,
+    and its curve becomes the midpoints of its samples' foot points on the two surfaces
+    (its ends stay on their vertices' nodes), fitted as :func:`edge_chains` fits a chain.
+
+    Parameters
+    ----------
+    chains : dict[tuple, Chain]
+    fits : dict[int, (Face, BSplineSurface, (n, 2) float)]
+        Face id -> the face, its surface fitted without its soft chains, the uv of its
+        nodes.
+    tolerance : float, optional
+        As in :func:`edge_chains`.
+
+    Returns
+    -------
+    dict[tuple, Chain]
+        ``chains`` with the soft chains both of whose faces are in ``fits`` replaced.
+    """
+    faces = [f for f, _, _ in fits.values()]
+    chain_tol = _chain_tolerances(faces, tolerance)
+    owners = _owners(faces)
+    out = dict(chains)
+    for key, ch in chains.items():  # loop over chains (a few per face)
+        ids = owners.get(key, [])
+        if not ch.soft or len(ids) != 2:
+            continue
+        t = _sample_params(ch, per_segment)
+        feet = [_foot_points(ch, t, *fits[i]) for i in ids]
+        mid = 0.5 * (feet[0] + feet[1])
+        if ch.closed:
+            mid = np.vstack([mid, mid[:1]])
+        else:
+            mid[0], mid[-1] = ch.points[0], ch.points[-1]
+        tol = chain_tol.get(key, 0.0)
+        curve = fit_edge_curve(mid, degree=degree, tolerance=CURVE_SHARE * tol if tol > 0 else None)
+        out[key] = replace(ch, curve=curve, params=chord_parameters(mid)[:: per_segment + 1])
+    return out
+
+
+def curve_samples(face, chains, *, per_segment=3, skip_soft=False):
+    """Points on the curves of a face's edges: at every node and ``per_segment`` between
+    (without the soft chains' with ``skip_soft``).
 
     The surface fit weights them heavily, so that the face meets the curves its B-rep
     edges are built on (issue 3: constrain the fit to the shared boundary curves).
@@ -230,16 +364,46 @@ def curve_samples(face, chains, *, per_segment=3):
     (s, 3) float
     """
     out = []
-    frac = np.arange(per_segment + 1) / (per_segment + 1)
     for cl in face.neighbours.values():
         for c in cl:
             ch = chains[tuple(int(x) for x in c)]
-            p = ch.params
-            t = (p[:-1, None] + np.diff(p)[:, None] * frac[None, :]).ravel()
-            if not ch.closed:
-                t = np.append(t, p[-1])
+            if skip_soft and ch.soft:
+                continue
+            t = _sample_params(ch, per_segment)
             out.append(ch.curve.evaluate(np.mod(t, 1.0) if ch.closed else t))
     return np.concatenate(out) if out else np.zeros((0, 3))
+
+
+def border_tangents(face, chains):
+    """Unit tangents of a face's edge curves at the ends of its border edges, for Walton's
+    border patches (``boundary_tangents``): the curve through the chain's nodes knows the
+    border's direction at a node, and a corner only where two chains meet, where a coarse
+    hole's polygon (7 segments: a 51 degree turn at every node) would pass for corners.
+
+    Returns
+    -------
+    edges : (b, 2) int
+        Consecutive nodes of the face's chains, as local indices.
+    tangents : (b, 2, 3) float
+        At ``edges[:, 0]`` and ``edges[:, 1]``, directed from the first to the second.
+    """
+    local = {int(g): k for k, g in enumerate(face.vertex_index)}
+    edges, tangents = [], []
+    for cl in face.neighbours.values():  # loop over the face's chains
+        for c in cl:
+            ch = chains[tuple(int(x) for x in c)]
+            key = [local.get(int(g), -1) for g in c]
+            if len(key) < 2 or min(key) < 0:
+                continue
+            t = np.asarray(ch.params, dtype=float)
+            d = ch.curve.derivative(np.mod(t, 1.0) if ch.closed else t)
+            d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
+            k = np.asarray(key)
+            edges.append(np.stack([k[:-1], k[1:]], axis=1))
+            tangents.append(np.stack([d[:-1], d[1:]], axis=1))
+    if not edges:
+        return np.zeros((0, 2), dtype=np.int64), np.zeros((0, 2, 3))
+    return np.concatenate(edges), np.concatenate(tangents)
 
 
 def _seam_crossing(chain, surface, seam, ta, tb, t_guess, levels=3, samples=9):

@@ -244,7 +244,7 @@ def _lattice_triangles(n):
     return np.array(tris, dtype=np.int64)
 
 
-def face_points(face, options=None):
+def face_points(face, options=None, *, tangents=None):
     """A face's nodes and the points inserted on it, as :func:`fit_face` fits them.
 
     Parameters
@@ -252,6 +252,9 @@ def face_points(face, options=None):
     face : Face
     options : FitOptions or dict, optional
         Its ``insertion``, ``level`` and ``normals``.
+    tangents : (edges, tangents), optional
+        The border's tangents (:func:`~meshcad_vtk.core.edges.border_tangents`); default
+        estimated from the border's nodes.
 
     Returns
     -------
@@ -264,15 +267,18 @@ def face_points(face, options=None):
     if opts.insertion == "walton" and opts.normals == "jet":
         nrm = quadric_normals(face.points, face.triangles)
     return insert_points(face.points, face.triangles, method=opts.insertion, level=opts.level,
-                         normals=nrm)
+                         normals=nrm, boundary_tangents=tangents)
 
 
-def fit_face(face, options, *, constraints=None, bases=None):
+def fit_face(face, options, *, constraints=None, bases=None, extension=None, tangents=None):
     """Insert points on one face and fit its surface; never raises for a bad face.
 
     ``options`` is a :class:`FitOptions`. ``constraints`` (s, 3): points on the face's
     edge curves, fitted with weight :data:`EDGE_WEIGHT` so that the surface meets its
-    B-rep edges. ``bases``: the bases to choose from (default all).
+    B-rep edges. ``bases``: the bases to choose from (default all). ``extension``:
+    (points, triangles, Boundary indices) of mesh beyond the face's border that the
+    surface is fitted to as well (its twin's rings: :func:`twins`); the figures are the
+    face's own. ``tangents``: its border's tangents, for :func:`face_points`.
 
     Returns
     -------
@@ -281,12 +287,13 @@ def fit_face(face, options, *, constraints=None, bases=None):
     t0 = time.perf_counter()
     fr = FaceResult(id=face.id, name=face.name, face=face, points=len(face.points))
     try:
-        pts, ins = face_points(face, options)
+        work = face if extension is None else _extended(face, extension)
+        pts, ins = face_points(work, options, tangents=tangents)
         fr.inserted = int(ins.sum())
         fr.insert_seconds = time.perf_counter() - t0
         # Loop moves the nodes, so its points no longer sit on the triangles' corners.
         loop = options.insertion == "loop"
-        tri = None if loop else face.triangles
+        tri = None if loop else work.triangles
         weights = None
         if constraints is not None and len(constraints):
             weights = np.concatenate([np.ones(len(pts)), np.full(len(constraints), EDGE_WEIGHT)])
@@ -294,7 +301,7 @@ def fit_face(face, options, *, constraints=None, bases=None):
         surf = fit_surface(pts, degree=options.degree, control_points=options.control_points,
                            tolerance=options.tolerance, triangles=tri, weights=weights,
                            smoothing=options.smoothing, bases=bases,
-                           holdout=None if loop else _holdout(face, options))
+                           holdout=None if loop else _holdout(work, options))
         rep = surf.fit_report
         uv = None if loop else rep.uv[: len(face.points)]
         split = DEVIATION_SPLIT if len(face.triangles) <= DENSE_FACE else DEVIATION_SPLIT - 1
@@ -312,6 +319,16 @@ def fit_face(face, options, *, constraints=None, bases=None):
 BASES = ("plane", "cylinder", "harmonic", "annulus")
 
 
+def _extended(face, extension):
+    """The face with the extension's points and triangles appended (its own first)."""
+    from dataclasses import replace
+
+    pts, tri, gidx = extension
+    return replace(face, points=np.concatenate([face.points, pts]),
+                   triangles=np.concatenate([face.triangles, tri]),
+                   vertex_index=np.concatenate([face.vertex_index, gidx]), loops=[])
+
+
 def refit_face(model, fr, exclude):
     """``fr`` fitted again on a base not in ``exclude`` (the ones the B-rep could not trim),
     to the model's edge curves; None when no other base maps the face.
@@ -320,13 +337,14 @@ def refit_face(model, fr, exclude):
     -------
     FaceResult or None
     """
-    from .edges import curve_samples
-
     bases = tuple(b for b in BASES if b not in exclude)
     if not bases or fr.face is None:
         return None
-    constraints = curve_samples(fr.face, model.chains) if model.chains else None
-    new = fit_face(fr.face, model.options, constraints=constraints, bases=bases)
+    faces = [f.face for f in model.faces]
+    i = next(k for k, f in enumerate(model.faces) if f.id == fr.id)
+    pairs = twins(faces, model.chains) if model.chains else {}
+    new = fit_face(fr.face, model.options, bases=bases,
+                   **_fit_inputs(i, faces, model.chains, pairs))
     rep = getattr(new.surface, "fit_report", None)
     if rep is None or rep.base not in bases:
         return None  # no other base: the fit fell back to a plane patch
@@ -341,8 +359,12 @@ def _holdout(face, options):
 
     n, m = len(face.points), len(face.triangles)
     border = np.zeros(n, dtype=bool)
-    if face.loops:
-        border[np.concatenate(face.loops)] = True
+    if m:
+        # Nodes on an edge only one triangle uses (the face's loops, or an extension's).
+        e = np.sort(np.concatenate([face.triangles[:, [0, 1]], face.triangles[:, [1, 2]],
+                                    face.triangles[:, [2, 0]]]), axis=1)
+        uniq, cnt = np.unique(e, axis=0, return_counts=True)
+        border[uniq[cnt == 1].ravel()] = True
     nodes = np.flatnonzero(~border)
     comp = None
     if options.insertion == "walton" and options.level == "centroid" and m:
@@ -369,11 +391,14 @@ def _status(rep, dev):
 _BLAS_THREADS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
-def fit_all(faces, options, progress, constraints):
-    """fit_face over all faces, in ``options.jobs`` processes (at most one per core).
-    Results are in face order and do not depend on the number of processes: each face's
-    fit is deterministic and independent."""
+def fit_all(faces, options, progress, inputs=None):
+    """fit_face over all faces, in ``options.jobs`` processes (at most one per core), with
+    ``inputs[i]`` (:func:`_fit_inputs`) as face i's keywords. Results are in face order
+    and do not depend on the number of processes: each face's fit is deterministic and
+    independent."""
     n = max(len(faces), 1)
+    if inputs is None:
+        inputs = [{}] * len(faces)
     workers = options.workers(len(faces))
     if options.jobs > workers and options.jobs > (os.cpu_count() or 1):
         warnings.warn(f"jobs={options.jobs}: this machine has {os.cpu_count()} cores; fitting "
@@ -383,7 +408,7 @@ def fit_all(faces, options, progress, constraints):
         for i, face in enumerate(faces):
             if progress is not None:
                 progress(i / n, f"face {face.id}")
-            out.append(fit_face(face, options, constraints=constraints[i]))
+            out.append(fit_face(face, options, **inputs[i]))
         return out
     import concurrent.futures as cf
     import functools
@@ -401,8 +426,8 @@ def fit_all(faces, options, progress, constraints):
     try:
         pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
         # Workers start on the first submissions: keep the environment until then.
-        futs = {pool.submit(functools.partial(fit_face, options=options,
-                                              constraints=constraints[i]), faces[i]): i
+        futs = {pool.submit(functools.partial(fit_face, options=options, **inputs[i]),
+                            faces[i]): i
                 for i in order}
     finally:
         for k, v in saved.items():
@@ -420,9 +445,79 @@ def fit_all(faces, options, progress, constraints):
     return out
 
 
+#: Rings of the twin's triangles a half of a closed face is fitted with beyond its cut: a
+#: cubic's support spans about two rows of nodes on a sparse face (its net is capped by
+#: the rows), so two rings make the surface at the cut an interior fit on both sides.
+TWIN_RINGS = 1
+
+
+def twins(faces, chains):
+    """Pairs of faces that are the two halves of one smooth closed surface: each the
+    other's only neighbour, across soft chains only (a sphere or a torus the partition
+    cut in two, so that the B-rep can trim it).
+
+    Returns
+    -------
+    dict[int, int]
+        Face index -> its twin's index (both ways).
+    """
+    index = {f.id: i for i, f in enumerate(faces)}
+    out = {}
+    for i, f in enumerate(faces):
+        nbs = list(f.neighbours)
+        if len(nbs) != 1 or nbs[0] not in index:
+            continue
+        j = index[nbs[0]]
+        if list(faces[j].neighbours) != [f.id]:
+            continue
+        if all(chains[tuple(int(x) for x in c)].soft for c in f.neighbours[nbs[0]]):
+            out[i] = j
+    return out
+
+
+def _extension(face, twin, rings=TWIN_RINGS):
+    """The twin's triangles within ``rings`` rings of the face's border, as
+    (points (e, 3), triangles (t, 3) indexing [face.points, points], their Boundary
+    indices (e,))."""
+    near = np.zeros(int(max(face.vertex_index.max(), twin.vertex_index.max())) + 1, dtype=bool)
+    near[face.vertex_index[np.concatenate(face.loops)]] = True
+    gt = twin.vertex_index[twin.triangles]
+    keep = np.zeros(len(gt), dtype=bool)
+    for _ in range(rings):  # loop over rings (two)
+        keep |= near[gt].any(axis=1)
+        near[gt[keep].ravel()] = True
+    g = gt[keep]
+    new = np.setdiff1d(np.unique(g), face.vertex_index)
+    local = np.full(len(near), -1, dtype=np.int64)
+    local[face.vertex_index] = np.arange(len(face.vertex_index))
+    local[new] = len(face.vertex_index) + np.arange(len(new))
+    tpos = np.full(len(near), -1, dtype=np.int64)
+    tpos[twin.vertex_index] = np.arange(len(twin.vertex_index))
+    return twin.points[tpos[new]], local[g], new
+
+
+def _fit_inputs(i, faces, chains, pairs):
+    """:func:`fit_face`'s keywords for face i: its edge-curve samples (not its twin cut's,
+    which its surface and its twin's decide) and its border's tangents, or, for a twin,
+    its twin's rings (the cut is then inside the fitted triangles)."""
+    from .edges import border_tangents, curve_samples
+
+    if chains is None:
+        return {}
+    if i not in pairs:
+        return dict(constraints=curve_samples(faces[i], chains),
+                    tangents=border_tangents(faces[i], chains))
+    return dict(constraints=curve_samples(faces[i], chains, skip_soft=True),
+                extension=_extension(faces[i], faces[pairs[i]]))
+
+
 def fit_faces(faces, mesh, options=None, *, progress=None, timings=None, constrain_edges=True,
-              chains=None, **overrides):
+              chains=None, share=None, **overrides):
     """Fit every face of a partition: edge curves, then each face fitted to its own.
+
+    The two halves of a closed face (:func:`twins`) are each fitted with rings of the
+    other beyond their cut, and the cut's curve is then where the two surfaces meet
+    (:func:`~meshcad_vtk.core.edges.blend_soft_chains`).
 
     Parameters
     ----------
@@ -440,28 +535,42 @@ def fit_faces(faces, mesh, options=None, *, progress=None, timings=None, constra
     constrain_edges : bool
         Fit faces to their shared edge curves (the B-rep needs it). Default True.
     chains : dict, optional
-        Edge curves from :func:`~meshcad_vtk.core.edges.edge_chains` of the whole model,
-        when ``faces`` is only a share of its faces (one process's share): each face is
-        then fitted exactly as in the whole model. Default: computed from ``faces``.
+        Edge curves from :func:`~meshcad_vtk.core.edges.edge_chains`; default computed
+        from ``faces``.
+    share : sequence of int, optional
+        Indices into ``faces`` of the faces to fit (one process's share of the model);
+        each is fitted exactly as in the whole model. Default all.
 
     Returns
     -------
     Model
+        With the results of the ``share`` faces, in order.
     """
+    from .edges import blend_soft_chains, edge_chains
+
     options = FitOptions.of(options, **overrides)
     timings = {} if timings is None else timings
-    constraints = [None] * len(faces)
+    todo = list(range(len(faces))) if share is None else [int(i) for i in share]
+    pairs = {}
     if not constrain_edges:
         chains = None
     else:
-        from .edges import curve_samples, edge_chains
-
         t1 = time.perf_counter()
         if chains is None:
-            chains = edge_chains(faces, tolerance=options.tolerance)
-        constraints = [curve_samples(f, chains) for f in faces]
+            chains = edge_chains(faces, tolerance=options.tolerance,
+                                 feature_angle=options.feature_angle)
+        pairs = twins(faces, chains)
         timings["edges"] = time.perf_counter() - t1
-    results = fit_all(faces, options, progress, constraints)
+    # A twin outside this share is fitted too: the cut's curve needs both surfaces.
+    extra = sorted({pairs[i] for i in todo if i in pairs} - set(todo))
+    run = todo + extra
+    inputs = [_fit_inputs(i, faces, chains, pairs) for i in run]
+    results = fit_all([faces[i] for i in run], options, progress, inputs)
+    if pairs:
+        fits = {r.id: (r.face, r.surface, r.surface.fit_report.uv[: len(r.face.points)])
+                for r, i in zip(results, run) if r.ok and i in pairs}
+        chains = blend_soft_chains(chains, fits, tolerance=options.tolerance)
+    results = results[: len(todo)]
     timings["insertion"] = sum(r.insert_seconds for r in results)
     timings["fit"] = sum(r.seconds - r.insert_seconds for r in results)
     return Model(mesh=mesh, faces=results, options=options, timings=timings, chains=chains)

@@ -541,7 +541,6 @@ class FitFaces(_Options, _Algorithm):
         return jobs
 
     def _fit(self, inp, piece, pieces):
-        from ..core.edges import edge_chains
         from ..core.model import fit_faces
 
         faces, mesh = convert.faces_from_polydata(inp)
@@ -549,12 +548,10 @@ class FitFaces(_Options, _Algorithm):
         opts = opts.replace(jobs=self._jobs_here(opts.jobs))
         kw = dict(progress=lambda f, text: self._progress(0.05 + 0.85 * f, text))
         ids = [f.id for f in faces]
-        if pieces > 1:
-            # Edge curves from all faces, so that this share is fitted as in the whole.
-            chains = edge_chains(faces, tolerance=opts.tolerance)
-            rec = fit_faces(faces[piece::pieces], mesh, opts, chains=chains, **kw)
-        else:
-            rec = fit_faces(faces, mesh, opts, **kw)
+        # Under MPI each rank fits its share, with the edge curves of the whole model, so
+        # that each face comes out as in one process.
+        share = range(piece, len(faces), pieces) if pieces > 1 else None
+        rec = fit_faces(faces, mesh, opts, share=share, **kw)
         self.model = rec
         for fr in rec.failed:
             self._error(f"face {fr.id}{_label(fr)}: fit failed: {fr.reason}")

@@ -19,6 +19,9 @@ from .geometry import unit_rows
 
 #: Fewest neighbours a node needs for its quadric (5 unknowns); a cubic jet needs 12.
 MIN_NEIGHBOURS = 6
+#: Cosine of the widest angle between a node's normal and a neighbour's that the jet fit
+#: still takes (45 degrees: the height function's slope at most 1).
+NORMAL_COS = float(np.cos(np.pi / 4))
 
 
 def quadric_terms(x, y):
@@ -128,6 +131,11 @@ def quadric_normals(points, triangles, *, rings=2):
         idx_b, mask_b = pad_columns(idx_b, mask_b, c)
         idx = np.where(border[:, None], idx_b, idx)
         mask = np.where(border[:, None], mask_b, mask)
+    # The jet is a height function over the node's tangent plane: single-valued only
+    # where the surface faces the same way. A ring that wraps a sparse hole (7 segments,
+    # one element deep) reaches the far side, which folds back over the plane; keep the
+    # neighbours whose normal is within 45 degrees (|grad z| <= 1) of the node's.
+    mask &= np.einsum("ncj,nj->nc", n0[idx], n0) > NORMAL_COS
     # Local frame (e1, e2, n0) at each node.
     helper = np.where(np.abs(n0[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
     e1 = np.cross(n0, helper)

@@ -1,0 +1,60 @@
+"""Soft chains: where two faces meet tangentially (the cut through a closed face, a
+tangent junction) the shared chain is a path of mesh edges, not a traced CAD edge. Its
+curve is moved to where the two fitted surfaces meet (core/edges.blend_soft_chains)."""
+
+import numpy as np
+import pytest
+
+from helpers import box_grid, icosphere, radial_error
+from meshcad_vtk.core.edges import curve_samples, edge_chains
+from meshcad_vtk.core.model import fit_faces
+from meshcad_vtk.core.topology.boundary import boundary_surface
+from meshcad_vtk.core.topology.faces import build_faces, partition
+from meshcad_vtk.core.topology.mesh import FEMesh
+from meshcad_vtk.errors import MeshcadWarning
+
+R = 10.0
+
+
+def _sphere_halves(level):
+    v, f = icosphere(level)
+    mesh = FEMesh(points=R * v, cells={"triangle": f})
+    b = boundary_surface(mesh)
+    with pytest.warns(MeshcadWarning, match="no border"):
+        labels, names = partition(b, mesh)
+    return build_faces(b, labels, names), mesh
+
+
+def test_the_cut_through_a_sphere_is_soft_a_box_edge_is_not():
+    faces, _ = _sphere_halves(2)
+    chains = edge_chains(faces, feature_angle=30.0)
+    assert len(chains) == 1 and all(ch.soft for ch in chains.values())
+    # Without a feature angle no chain is judged.
+    assert not any(ch.soft for ch in edge_chains(faces).values())
+    pts, hexes = box_grid((3, 2, 2))
+    mesh = FEMesh(points=pts, cells={"hexahedron": hexes})
+    b = boundary_surface(mesh)
+    labels, names = partition(b, mesh)
+    box = edge_chains(build_faces(b, labels, names), feature_angle=30.0)
+    assert len(box) == 12 and not any(ch.soft for ch in box.values())
+
+
+def test_the_blended_cut_lies_on_the_sphere_and_on_both_halves():
+    faces, mesh = _sphere_halves(3)  # 642 nodes: the cut zigzags across the equator
+    key, raw = next(iter(edge_chains(faces, feature_angle=30.0).items()))
+    model = fit_faces(faces, mesh)
+    new = model.chains[key]
+    t = np.linspace(0.0, 1.0, 500, endpoint=False)
+    before = R * radial_error(raw.curve.evaluate(t) / R)
+    after = R * radial_error(new.curve.evaluate(t) / R)
+    # The curve through the zigzag leaves the sphere between its nodes; the blended one
+    # stays close (both against the exact sphere; measured 0.032 and 0.004).
+    assert after.max() < 0.5 * before.max()
+    # Both halves meet the blended curve well inside the mesh's own error (its facets'
+    # centroids against the sphere; measured gaps 0.006 against 0.045).
+    facets = np.concatenate([f.points[f.triangles].mean(axis=1) for f in faces])
+    mesh_error = R * radial_error(facets / R).max()
+    for fr in model.faces:
+        cs = curve_samples(fr.face, model.chains)
+        _, _, feet = fr.surface.project(cs)
+        assert np.linalg.norm(feet - cs, axis=1).max() < 0.25 * mesh_error
