@@ -291,8 +291,11 @@ def test_a_gap_makes_the_model_invalid_and_blames_its_face(tmp_path, capsys, mon
 
     path = os.path.join(DATA, "block_hole_ccx.frd")
     rec = reconstruct(path)
-    # No refit: it would fit the face afresh, without the gap this test makes.
+    # No refit: it would fit the face afresh, without the gap this test makes; and the
+    # edges stay on the nodes' curves (moved onto where the surfaces meet, they would
+    # follow the shifted face and close the gap: test_edges_follow_where_the_surfaces_meet).
     monkeypatch.setattr(cad_model, "BREP_RETRIES", 0)
+    monkeypatch.setattr(cad_model, "meet_chains", lambda chains, fits, **kw: chains)
     victim = rec.faces[2]
     shift = 0.01 * rec.mesh.diagonal
     victim.surface.control_points = victim.surface.control_points + shift * np.array([0, 0, 1.0])
@@ -317,6 +320,21 @@ def test_a_gap_makes_the_model_invalid_and_blames_its_face(tmp_path, capsys, mon
     capsys.readouterr()
     report = json.loads((tmp_path / "r.json").read_text())
     assert code == 3 and step.exists() and report["model"]["valid"] is False
+
+
+def test_edges_follow_where_the_surfaces_meet(monkeypatch):
+    """A coarse plate (6 to 8 segments round its holes): each sparse face's net cannot
+    follow the nodes' edge curve exactly, so the curves move to where the surfaces meet
+    (core/edges.meet_chains), and the edge tolerances shrink (measured 5.4e-5 -> 3.9e-6
+    of the diagonal)."""
+    import meshcad_vtk.cad.model as cad_model
+
+    path = os.path.join(DATA, "coarse", "plate_holes_tet4", "tagged.msh")
+    met = reconstruct(path).build_brep()
+    monkeypatch.setattr(cad_model, "meet_chains", lambda chains, fits, **kw: chains)
+    raw = reconstruct(path).build_brep()
+    assert met.valid and raw.valid
+    assert met.max_edge_tolerance < 0.25 * raw.max_edge_tolerance
 
 
 def test_a_gap_that_sewing_opens_makes_the_model_invalid():

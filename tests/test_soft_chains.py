@@ -58,3 +58,43 @@ def test_the_blended_cut_lies_on_the_sphere_and_on_both_halves():
         cs = curve_samples(fr.face, model.chains)
         _, _, feet = fr.surface.project(cs)
         assert np.linalg.norm(feet - cs, axis=1).max() < 0.25 * mesh_error
+
+
+def test_a_hard_chain_moves_onto_where_its_surfaces_meet():
+    """A box's edge curve pushed off the edge: meet_chains brings it back onto the line
+    where the two planes cross (Newton on the tangent planes: exact for planes), and a
+    soft chain is left alone."""
+    from dataclasses import replace
+
+    from meshcad_vtk.core.edges import meet_chains
+    from meshcad_vtk.core.spline.curves import fit_edge_curve
+
+    pts, hexes = box_grid((3, 2, 2))
+    mesh = FEMesh(points=pts, cells={"hexahedron": hexes})
+    b = boundary_surface(mesh)
+    labels, names = partition(b, mesh)
+    model = fit_faces(build_faces(b, labels, names), mesh)
+    fits = {r.id: (r.face, r.surface, r.surface.fit_report.uv[: len(r.face.points)])
+            for r in model.faces}
+    key, ch = next((k, c) for k, c in model.chains.items() if len(c.points) > 2)
+    # Off the edge by 1e-3 (the box is 1 x 2 x 1.5), along the edge's outward diagonal.
+    centre = pts.mean(axis=0)
+    mid = ch.points[len(ch.points) // 2]
+    out = mid - centre
+    line = ch.points[-1] - ch.points[0]
+    out -= line * (out @ line) / (line @ line)
+    shift = 1e-3 * out / np.linalg.norm(out)
+    pushed = ch.points + shift
+    pushed[0], pushed[-1] = ch.points[0], ch.points[-1]
+    chains = dict(model.chains)
+    chains[key] = replace(ch, curve=fit_edge_curve(pushed), points=pushed)
+    met = meet_chains(chains, fits)
+    t = np.linspace(0.0, 1.0, 41)
+    on = met[key].curve.evaluate(t)
+    # Distance to the exact edge: the line through the chain's end nodes.
+    d = on - ch.points[0]
+    u = line / np.linalg.norm(line)
+    off = np.linalg.norm(d - np.outer(d @ u, u), axis=1)
+    assert off.max() < 1e-8
+    soft = replace(ch, soft=True, curve=fit_edge_curve(pushed), points=pushed)
+    assert meet_chains({**chains, key: soft}, fits)[key] is soft

@@ -11,7 +11,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..core.edges import plan_edges
+from ..core.edges import meet_chains, plan_edges
 from ..core.model import PRECISION, mesh_volume
 from ..core.topology.faces import FREE_BORDER
 from ..errors import MeshcadError
@@ -91,7 +91,14 @@ def _build_once(model):
         raise MeshcadError("no face was fitted, so there is no B-rep to build.")
     uv = {f.id: f.surface.fit_report.uv[: len(f.face.points)] for f in ok}
     periodic = {f.id: bool(f.surface.periodic[0]) for f in ok}
-    plan = plan_edges([f.face for f in ok], uv, periodic, chains=model.chains,
+    chains = model.chains
+    if chains:
+        # The edges where the surfaces meet, not where the nodes' curve runs: the gap a
+        # sparse face's net leaves to its curve would be the edge's tolerance.
+        chains = meet_chains(chains, {f.id: (f.face, f.surface, uv[f.id]) for f in ok},
+                                  tolerance=model.options.tolerance,
+                                  feature_angle=model.options.feature_angle)
+    plan = plan_edges([f.face for f in ok], uv, periodic, chains=chains,
                       surfaces={f.id: f.surface for f in ok})
     brep = build([(f.face, f.surface, uv[f.id]) for f in ok], plan,
                  precision=PRECISION * model.mesh.diagonal)

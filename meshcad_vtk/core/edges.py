@@ -19,7 +19,7 @@ import numpy as np
 from .spline.curves import chord_parameters, fit_edge_curve
 
 __all__ = ["Chain", "Piece", "FaceLoops", "EdgePlan", "edge_chains", "curve_samples",
-           "blend_soft_chains", "plan_edges"]
+           "blend_soft_chains", "meet_chains", "plan_edges"]
 
 #: Candidate seam positions tried per periodic face (the one crossing fewest loop
 #: segments, farthest from a node, wins).
@@ -294,6 +294,11 @@ def _sample_params(ch, per_segment):
 def _foot_points(ch, t, face, surface, node_uv):
     """The chain's curve at t projected on a face's surface, from the uv of its nodes
     interpolated along the chain (the branch of the face, not the nearest sheet)."""
+    return _foot_uv(ch, t, face, surface, node_uv)[1]
+
+
+def _foot_uv(ch, t, face, surface, node_uv):
+    """:func:`_foot_points` and their (u, v), (q, 2)."""
     local = np.full(int(face.vertex_index.max()) + 1, -1, dtype=np.int64)
     local[face.vertex_index] = np.arange(len(face.vertex_index))
     nuv = node_uv[local[np.asarray(ch.key, dtype=np.int64)]].copy()
@@ -303,8 +308,8 @@ def _foot_points(ch, t, face, surface, node_uv):
     u0 = np.interp(t, ch.params, nuv[:, 0])
     v0 = np.interp(t, ch.params, nuv[:, 1])
     pts = ch.curve.evaluate(np.mod(t, 1.0) if ch.closed else t)
-    _, _, feet = surface.project(pts, u0=np.mod(u0, 1.0) if periodic else u0, v0=v0)
-    return feet
+    u, v, feet = surface.project(pts, u0=np.mod(u0, 1.0) if periodic else u0, v0=v0)
+    return np.stack([u, v], axis=1), feet
 
 
 def blend_soft_chains(chains, fits, *, tolerance=None, degree=3, per_segment=3):
@@ -349,6 +354,198 @@ def blend_soft_chains(chains, fits, *, tolerance=None, degree=3, per_segment=3):
         tol = chain_tol.get(key, 0.0)
         curve = fit_edge_curve(mid, degree=degree, tolerance=CURVE_SHARE * tol if tol > 0 else None)
         out[key] = replace(ch, curve=curve, params=chord_parameters(mid)[:: per_segment + 1])
+    return out
+
+
+#: Most Newton rounds towards where a hard chain's surfaces meet (each steps to where
+#: their tangent planes cross: exact for planes, quadratic near a transversal crossing).
+MEET_ROUNDS = 5
+
+
+def _project_from(surface, pts, uv):
+    """Foot points of ``pts`` on ``surface`` from the parameters ``uv`` (q, 2)."""
+    u0 = np.mod(uv[:, 0], 1.0) if surface.periodic[0] else uv[:, 0]
+    # From warm starts, converged as far as a cold projection would be (the VTK route
+    # rebuilds from stored uv and must meet the same points).
+    u, v, feet = surface.project(pts, u0=u0, v0=uv[:, 1])
+    return np.stack([u, v], axis=1), feet
+
+
+def _vertex_points(chains, fits, owners, hard, ridge):
+    """Per vertex node (a Boundary index at a hard chain's end, where no soft or free chain
+    ends): the point nearest every surface of the faces around it (Gauss-Newton on their
+    tangent planes from the node, all vertices of a face at once), or the node where
+    that comes no closer."""
+    around, fixed = {}, set()
+    for key in chains:
+        for end in (key[0], key[-1]):
+            if key in hard:
+                around.setdefault(int(end), set()).update(owners[key])
+            else:  # a soft or free chain ends here, and keeps its node
+                fixed.add(int(end))
+    verts = sorted(g for g, ids in around.items() if len(ids) >= 2 and g not in fixed)
+    if not verts:
+        return {}
+    row = {g: k for k, g in enumerate(verts)}
+    # Per face: its vertices' rows and their start (u, v), the node's.
+    per_face, node = {}, np.zeros((len(verts), 3))
+    for i, (face, _, nuv) in fits.items():
+        local = {int(g): k for k, g in enumerate(face.vertex_index)}
+        rows = [row[g] for g in verts if i in around[g] and g in local]
+        if rows:
+            k = np.array([local[verts[r]] for r in rows])
+            per_face[i] = [np.array(rows), nuv[k].copy()]
+            node[rows] = face.points[k]
+
+    def gaps(p):
+        g = np.zeros(len(verts))
+        for i, (rows, uv) in per_face.items():
+            _, feet = _project_from(fits[i][1], p[rows], uv)
+            g[rows] = np.maximum(g[rows], np.linalg.norm(feet - p[rows], axis=1))
+        return g
+
+    p = node.copy()
+    for _ in range(MEET_ROUNDS):  # loop over rounds
+        normal = np.zeros((len(verts), 3, 3))
+        rhs = np.zeros((len(verts), 3))
+        for i, entry in per_face.items():
+            rows, uv = entry
+            entry[1], feet = _project_from(fits[i][1], p[rows], uv)
+            n = fits[i][1].normals(entry[1][:, 0], entry[1][:, 1])
+            normal[rows] += n[:, :, None] * n[:, None, :]
+            rhs[rows] += n * np.einsum("ij,ij->i", n, p[rows] - feet)[:, None]
+        # Gauss-Newton on the tangent planes: exact where three planes cross. The ridge
+        # holds still the directions the planes do not fix: their common line at a vertex
+        # of two faces, and the spread of nearly tangent faces' planes (under the feature
+        # angle, sin^2(angle / 2) of a unit normal's weight).
+        normal += ridge * np.eye(3)
+        p = p - np.linalg.solve(normal, rhs[..., None])[..., 0]
+    better = gaps(p) < gaps(node)
+    return {g: (p[k] if better[k] else node[k]) for g, k in row.items()}
+
+
+def _tangent_planes_meet(x, feet):
+    """Per point of ``x`` (q, 3): the nearest point on the line where the tangent planes
+    at its two foot points ``feet`` = [(surface, uv, foot), (surface, uv, foot)] cross
+    (a Newton step towards the surfaces' intersection); the midpoint of the feet where
+    the planes are near parallel."""
+    (sa, uva, xa), (sb, uvb, xb) = feet
+    na = sa.normals(uva[:, 0], uva[:, 1])
+    nb = sb.normals(uvb[:, 0], uvb[:, 1])
+    c = np.einsum("ij,ij->i", na, nb)
+    ra = np.einsum("ij,ij->i", na, x - xa)
+    rb = np.einsum("ij,ij->i", nb, x - xb)
+    det = 1.0 - c * c
+    ok = det > 1e-6
+    det = np.where(ok, det, 1.0)
+    alpha, beta = (ra - c * rb) / det, (rb - c * ra) / det
+    y = x - alpha[:, None] * na - beta[:, None] * nb
+    return np.where(ok[:, None], y, 0.5 * (xa + xb))
+
+
+def meet_chains(chains, fits, *, tolerance=None, feature_angle=30.0, degree=3,
+                     per_segment=3):
+    """Each hard chain's curve moved onto where its two faces' surfaces meet.
+
+    A chain's curve runs through the mesh's nodes, and each surface is fitted to it with a
+    large weight, yet a sparse face's net cannot follow it exactly: the gap is the
+    B-rep's edge tolerance. Two surfaces that meet at an angle (a hard chain, not
+    :func:`blend_soft_chains`' tangent ones) cross on a curve near it: Newton steps to
+    where their tangent planes cross (:data:`MEET_ROUNDS`) converge to it, and the
+    chain's vertices move to the point nearest all the surfaces around them. A curve is only
+    replaced where its gap shrinks, and never moved farther than the two surfaces'
+    intersection can lie from a point within the gap g of both, g / sin(angle / 2) at
+    the feature angle (a wrong branch or a surface that ends short of the other).
+
+    Parameters
+    ----------
+    chains : dict[tuple, Chain]
+    fits : dict[int, (Face, BSplineSurface, (n, 2) float)]
+        Face id -> the face, its fitted surface, the uv of its nodes.
+    tolerance : float, optional
+        As in :func:`edge_chains`.
+    feature_angle : float
+        Degrees: the least angle between the surfaces of a hard chain.
+
+    Returns
+    -------
+    dict[tuple, Chain]
+        ``chains`` with the hard chains whose gap shrank replaced.
+    """
+    faces = [f for f, _, _ in fits.values()]
+    chain_tol = _chain_tolerances(faces, tolerance)
+    owners = _owners(faces)
+    hard = {k for k, ch in chains.items() if not ch.soft and len(owners.get(k, [])) == 2}
+    vertices = _vertex_points(chains, fits, owners, hard,
+                              ridge=np.sin(np.radians(feature_angle) / 2.0) ** 2)
+    reach = 1.0 / max(np.sin(np.radians(feature_angle) / 2.0), 1e-3)
+    out = dict(chains)
+
+    def refit(key, x):
+        tol = chain_tol.get(key, 0.0)
+        try:
+            curve = fit_edge_curve(x, degree=degree,
+                                   tolerance=CURVE_SHARE * tol if tol > 0 else None)
+        except (ValueError, np.linalg.LinAlgError):
+            return None
+        return curve, chord_parameters(x)
+
+    def keep_with_vertices(key, ch, x0):
+        # Not moved, but its ends follow their vertices (the other chains there moved).
+        ends = [vertices.get(int(key[0])), vertices.get(int(key[-1]))]
+        if ch.closed or all(e is None for e in ends):
+            return
+        x = x0[:: per_segment + 1].copy()
+        x[0] = ch.points[0] if ends[0] is None else ends[0]
+        x[-1] = ch.points[-1] if ends[1] is None else ends[1]
+        new = refit(key, x)
+        if new is not None:
+            out[key] = replace(ch, curve=new[0], params=new[1], points=x)
+
+    for key in sorted(hard):  # loop over chains (a few per face)
+        ch = chains[key]
+        ia, ib = owners[key]
+        t = _sample_params(ch, per_segment)
+        x0 = ch.curve.evaluate(np.mod(t, 1.0) if ch.closed else t)
+        sa, sb = fits[ia][1], fits[ib][1]
+        uva, fa = _foot_uv(ch, t, *fits[ia])
+        uvb, fb = _foot_uv(ch, t, *fits[ib])
+        gap0 = max(np.linalg.norm(fa - x0, axis=1).max(), np.linalg.norm(fb - x0, axis=1).max())
+        if not np.isfinite(gap0) or gap0 == 0.0:
+            keep_with_vertices(key, ch, x0)
+            continue
+        x, xa, xb = x0, fa, fb
+        for _ in range(MEET_ROUNDS):  # loop over rounds, until the points stop moving
+            y = _tangent_planes_meet(x, [(sa, uva, xa), (sb, uvb, xb)])
+            step = np.linalg.norm(y - x, axis=1).max()
+            x = y
+            uva, xa = _project_from(sa, x, uva)
+            uvb, xb = _project_from(sb, x, uvb)
+            if step <= 1e-3 * gap0:
+                break
+        if ch.closed:
+            x = np.vstack([x, x[:1]])
+        else:
+            x[0] = vertices.get(int(key[0]), ch.points[0])
+            x[-1] = vertices.get(int(key[-1]), ch.points[-1])
+        new = None
+        if np.linalg.norm(x[: len(x0)] - x0, axis=1).max() <= reach * gap0:
+            new = refit(key, x)
+        if new is not None:
+            curve, params = new
+            cand = replace(ch, curve=curve, params=params[:: per_segment + 1],
+                           points=x[:: per_segment + 1])
+            # Judged halfway between the samples it was fitted to, where a curve that
+            # chased their noise would swing off the surfaces.
+            # (Each from its left sample's foot: an average would straddle a seam.)
+            y = curve.evaluate(0.5 * (params[1:] + params[:-1]))
+            _, ya = _project_from(sa, y, uva[: len(y)])
+            _, yb = _project_from(sb, y, uvb[: len(y)])
+            gap1 = max(np.linalg.norm(ya - y, axis=1).max(), np.linalg.norm(yb - y, axis=1).max())
+            if gap1 < gap0:
+                out[key] = cand
+                continue
+        keep_with_vertices(key, ch, x0)
     return out
 
 

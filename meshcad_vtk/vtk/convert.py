@@ -796,6 +796,8 @@ def _chain_fields(chains):
         "chain_params": np.concatenate([c.params for c in ch]) if ch else np.zeros(0),
         "chain_degree": np.array([c.curve.degree for c in ch], dtype=np.int64),
         "chain_periodic": np.array([int(c.curve.periodic) for c in ch], dtype=np.int64),
+        # Soft chains (tangent faces) are placed differently by the B-rep (meet_chains).
+        "chain_soft": np.array([int(c.soft) for c in ch], dtype=np.int64),
         "chain_knots": np.concatenate(knots) if knots else np.zeros(0),
         "chain_knot_offsets": _offsets(knots),
         "chain_control_points": np.concatenate(ctrl) if ctrl else np.zeros((0, 3)),
@@ -823,6 +825,8 @@ def _chains_of(top, faces):
     ctrl = _as_2d(top["chain_control_points"], 3).astype(float) if co[-1] else np.zeros((0, 3))
     degree = np.ravel(top["chain_degree"]).astype(int)
     periodic = np.ravel(top["chain_periodic"]).astype(bool)
+    soft = (np.ravel(top["chain_soft"]).astype(bool) if "chain_soft" in top
+            else np.zeros(len(ko) - 1, dtype=bool))
     chains = {}
     for i in range(len(ko) - 1):  # loop over chains
         key = keys[ko[i]:ko[i + 1]]
@@ -830,7 +834,7 @@ def _chains_of(top, faces):
                              periodic=bool(periodic[i]))
         k = tuple(int(x) for x in key)
         chains[k] = Chain(key=k, points=gpts[key], closed=k[0] == k[-1], curve=curve,
-                          params=params[ko[i]:ko[i + 1]].copy())
+                          params=params[ko[i]:ko[i + 1]].copy(), soft=bool(soft[i]))
     return chains
 
 
@@ -945,7 +949,8 @@ def model_from_blocks(mb):
                        model_diagonal=model.get("diagonal"))
     chains = _chains_of(top, faces)
     if chains is None:
-        chains = edge_chains(faces, tolerance=options.tolerance)
+        chains = edge_chains(faces, tolerance=options.tolerance,
+                             feature_angle=options.feature_angle)
     return Model(mesh=mesh, faces=results, options=options, timings={}, chains=chains)
 
 
