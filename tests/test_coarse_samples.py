@@ -53,6 +53,13 @@ def test_closer_to_the_real_part_than_the_mesh(scored):
     case, _, s = scored
     mesh = case["mesh"]
     # Two-sided, area-weighted, against the exact deformed faces; the mesh's own figure
-    # is its boundary facets against the same faces.
-    assert s["mrms"] < mesh["mrms"]
+    # is its boundary facets against the same faces. The targets for linear elements
+    # (issue 9): MRMS at most half the mesh's, max at most 1.5x (measured 0.03x-0.07x and
+    # 0.06x-0.07x).
+    assert s["mrms"] <= 0.5 * mesh["mrms"]
     assert s["hausdorff"] <= 1.5 * mesh["hausdorff"]
+
+
+def test_edges_within_1e4_of_the_diagonal(scored):
+    _, _, s = scored
+    assert s["max_edge_tolerance_rel"] <= 1e-4
