@@ -15,17 +15,24 @@ from meshcad_vtk.core.model import face_points
 from meshcad_vtk.core.options import FitOptions
 from meshcad_vtk.core.topology import normals
 from meshcad_vtk.core.topology.boundary import boundary_surface
-from meshcad_vtk.core.topology.faces import build_faces, partition
+from meshcad_vtk.core.topology.faces import build_faces
 
 SEGMENTS = 7
 
 
 def _hole_wall():
+    """The tube's faces as its CAD has them (given, not segmented: the exact cylinder is a
+    degenerate case for the tagless segmentation, whose rounding differs between LAPACK
+    builds), and the hole's wall."""
     mesh = tube_mesh(nt=SEGMENTS, nr=1, nz=1, r=(1.0, 2.0), h=1.0)
     b = boundary_surface(mesh)
-    labels, names = partition(b, mesh)
+    c = b.points[b.triangles]
+    r = np.hypot(c[..., 0], c[..., 1])
+    labels = np.where((r < 1.5).all(axis=1), 0, np.where((r > 1.5).all(axis=1), 1,
+                                                       np.where(c[:, 0, 2] > 0.5, 2, 3)))
+    names = {0: "hole", 1: "outside", 2: "top", 3: "bottom"}
     faces = build_faces(b, labels, names)
-    wall = min(faces, key=lambda f: np.hypot(f.points[:, 0], f.points[:, 1]).max())
+    wall = next(f for f in faces if f.name == "hole")
     return faces, wall
 
 
