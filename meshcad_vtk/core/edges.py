@@ -444,7 +444,7 @@ def _tangent_planes_meet(x, feet):
 
 
 def meet_chains(chains, fits, *, tolerance=None, feature_angle=30.0, degree=3,
-                     per_segment=3):
+                per_segment=3):
     """Each hard chain's curve moved onto where its two faces' surfaces meet.
 
     A chain's curve runs through the mesh's nodes, and each surface is fitted to it with a

@@ -209,6 +209,24 @@ def fit_revolution(points, centres, normals, weights=None):
     return best, _directions(normals, best_axis) >= 3
 
 
+def _members(regions):
+    """The region ids (sorted) and each one's triangle indices."""
+    order = np.argsort(regions, kind="stable")
+    ids, starts = np.unique(regions[order], return_index=True)
+    return ids, {int(i): order[s:e] for i, s, e in
+                 zip(ids, starts, np.append(starts[1:], len(order)))}
+
+
+def _finder(parent):
+    """Union-find's root lookup on ``parent`` (id -> parent id), halving paths."""
+    def find(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+    return find
+
+
 def merge_curved_regions(points, triangles, regions, *, active=None, t1=None, t2=None,
                          residual=MERGE_RESIDUAL):
     """Merge adjacent regions whose nodes lie on one cone, cylinder or sphere (module
@@ -260,17 +278,9 @@ def merge_curved_regions(points, triangles, regions, *, active=None, t1=None, t2
     inv = np.asarray(inv).ravel()
     border = {(int(i), int(j)): (float(s), float(c)) for (i, j), s, c in
               zip(pairs, np.bincount(inv, turn), np.bincount(inv))}
-    order = np.argsort(regions, kind="stable")
-    ids, starts = np.unique(regions[order], return_index=True)
-    members = {int(i): order[s:e] for i, s, e in
-               zip(ids, starts, np.append(starts[1:], len(order)))}
+    ids, members = _members(regions)
     parent = {int(i): int(i) for i in ids}
-
-    def find(i):
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
+    find = _finder(parent)
 
     def fit(tri):
         nodes = points[np.unique(triangles[tri])]
@@ -394,18 +404,10 @@ def keep_real_junctions(points, triangles, before, after, *, t1, t2, residual=ME
     pairs = np.unique(np.column_stack([np.minimum(a[link], b[link]),
                                        np.maximum(a[link], b[link])]), axis=0)
     frames = _facet_frames(points, triangles)
-    order = np.argsort(after, kind="stable")
-    ids, starts = np.unique(after[order], return_index=True)
-    members = {int(i): order[s:e] for i, s, e in
-               zip(ids, starts, np.append(starts[1:], len(order)))}
+    ids, members = _members(after)
     simple = {}
     parent = {int(i): int(i) for i in ids}
-
-    def find(i):
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
+    find = _finder(parent)
 
     for i, j in pairs.tolist():  # loop over the split's borders (a few)
         ri, rj = find(i), find(j)
