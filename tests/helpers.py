@@ -148,3 +148,17 @@ def border_nodes(tri, n):
     on = np.zeros(n, dtype=bool)
     on[u[cnt == 1].ravel()] = True
     return on
+
+
+def torus_mesh(n=24, m=12, major=3.0, minor=1.0):
+    """A closed triangulated torus about z: n segments around the axis, m around the tube;
+    (points, triangles) with outward normals."""
+    i, j = np.meshgrid(np.arange(n), np.arange(m), indexing="ij")
+    a, b = 2 * np.pi * i.ravel() / n, 2 * np.pi * j.ravel() / m
+    rho = major + minor * np.cos(b)
+    pts = np.stack([rho * np.cos(a), rho * np.sin(a), minor * np.sin(b)], 1)
+    idx = lambda p, q: (p % n) * m + (q % m)
+    i, j = i.ravel(), j.ravel()
+    tri = np.concatenate([np.stack([idx(i, j), idx(i + 1, j), idx(i + 1, j + 1)], 1),
+                          np.stack([idx(i, j), idx(i + 1, j + 1), idx(i, j + 1)], 1)])
+    return pts, tri

@@ -376,23 +376,89 @@ def test_the_volume_check_takes_the_fitted_faces_signed_volume_into_account(monk
     assert len(rec.failed) == 1 and "area" in rec.failed[0].reason
 
 
-def test_the_volume_is_the_gauss_rule_nearer_the_sampled_surfaces():
-    """OCCT's fixed Gauss rule is 1.6% off on a coarse sphere's two trimmed halves; the
-    model's volume is then its adaptive rule's, the one nearer the volume the fitted
-    surfaces bound (sampled over their meshes), and both are near the exact sphere."""
+def test_a_whole_torus_is_one_face_with_two_seams_and_a_valid_solid():
+    """A torus (no tag splits it) is one B-rep face on a surface periodic both ways, its
+    two seams its only edges: one valid solid near the exact torus' volume."""
+    from helpers import torus_mesh
+    from meshcad_vtk.core.topology.mesh import FEMesh
+
+    major, minor = 3.0, 1.0
+    pts, tri = torus_mesh(32, 16, major, minor)
+    rec = reconstruct(FEMesh(points=pts, cells={"triangle": tri}))
+    assert len(rec.faces) == 1 and rec.faces[0].surface.periodic == (True, True)
+    brep = rec.build_brep()
+    assert brep.valid and brep.solids == 1 and brep.shells == 0 and brep.faces == 1
+    assert brep.max_edge_tolerance < 1e-6 * major
+    exact = 2.0 * np.pi ** 2 * major * minor ** 2
+    facets = pts[tri]
+    mesh_volume = np.einsum("ij,ij->i", facets[:, 0], np.cross(facets[:, 1], facets[:, 2])).sum() / 6
+    assert abs(brep.volume / exact - 1.0) < 0.25 * abs(mesh_volume / exact - 1.0)
+
+
+def test_a_whole_sphere_is_one_face_on_natural_bounds_and_a_valid_solid():
+    """A closed face with no border (a sphere: no tag splits it) becomes one B-rep face
+    with its seam and two degenerate pole edges, one valid solid whose volume is the
+    volume the fitted surface bounds (sampled over its mesh) and near the exact sphere's;
+    the model's volume is the Gauss rule nearer that."""
     from meshcad_vtk.cad.brep import shape_volume
     from meshcad_vtk.cad.model import _sampled
 
     from helpers import icosphere
     from meshcad_vtk.core.topology.mesh import FEMesh
-    from meshcad_vtk.errors import MeshcadWarning
 
-    v, f = icosphere(3)  # the fixed rule: +5.4% measured, the adaptive one -0.007%
+    v, f = icosphere(3)
     r = 10.0
-    with pytest.warns(MeshcadWarning, match="no border"):
-        rec = reconstruct(FEMesh(points=r * v, cells={"triangle": f}))
+    rec = reconstruct(FEMesh(points=r * v, cells={"triangle": f}))
+    assert len(rec.faces) == 1 and rec.faces[0].face.closed
     brep = rec.build_brep()
+    assert brep.valid and brep.solids == 1 and brep.shells == 0 and brep.faces == 1
+    assert brep.max_edge_tolerance < 1e-6 * r
     exact = 4.0 / 3.0 * np.pi * r ** 3
     _, sampled = _sampled(rec)
     assert abs(brep.volume - sampled) <= abs(shape_volume(brep.shape) - sampled)
-    assert abs(brep.volume / exact - 1.0) < 2e-3
+    assert abs(brep.volume - sampled) < 5e-3 * exact
+    # Closer to the sphere than the mesh's own facets (volume 1.2% short of it).
+    mesh_volume = np.einsum("ij,ij->i", r * v[f[:, 0]], np.cross(r * v[f[:, 1]], r * v[f[:, 2]])).sum() / 6
+    assert abs(brep.volume / exact - 1.0) < 0.25 * abs(mesh_volume / exact - 1.0)
+
+
+
+
+def test_a_face_read_back_with_another_area_is_reported():
+    """The STEP check compares each named face's area as built and as read back."""
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace
+    from OCP.gp import gp_Pln
+
+    from meshcad_vtk.cad.step import _changed
+
+    small = BRepBuilderAPI_MakeFace(gp_Pln(), 0.0, 1.0, 0.0, 1.0).Face()
+    large = BRepBuilderAPI_MakeFace(gp_Pln(), 0.0, 1.0, 0.0, 1.05).Face()
+    assert _changed([(small, "a")], [("a", small)]) == []
+    (name, built, read), = _changed([(small, "a")], [("a", large)])
+    assert name == "a" and abs(built - 1.0) < 1e-9 and abs(read - 1.05) < 1e-9
+    # Unnamed or ambiguous faces are not compared.
+    assert _changed([(small, "a")], [("a", large), ("a", small)]) == []
+
+
+def test_a_trimmed_face_reaching_beyond_its_mesh_is_blamed():
+    """A face whose trimmed B-rep face covers more than its mesh (here: half its mesh
+    taken away after the build) reaches beyond what its fit and edges explain."""
+    from dataclasses import replace
+
+    from helpers import box_grid, hex_to_tets
+    from meshcad_vtk.cad.model import _check_reach
+    from meshcad_vtk.core.topology.mesh import FEMesh
+
+    pts, hexes = box_grid((4, 4, 4), (4.0, 4.0, 4.0))
+    rec = reconstruct(FEMesh(points=pts, cells={"tetra": hex_to_tets(pts, hexes)}))
+    brep = rec.build_brep()
+    assert brep.valid
+    built = [f for f in rec.faces if f.ok]
+    assert _check_reach(rec, brep, built, rec.chains) == []
+    f = built[0]
+    c = f.face.points[f.face.triangles].mean(axis=1)
+    axis = int(np.argmax(np.ptp(c, axis=0)))
+    keep = c[:, axis] < np.median(c[:, axis])
+    f.face = replace(f.face, triangles=f.face.triangles[keep])
+    problems = _check_reach(rec, brep, [f], rec.chains)
+    assert len(problems) == 1 and f.status == "failed" and "reaches" in f.reason

@@ -18,7 +18,7 @@ from meshcad_vtk.core.topology.curvature import jet_curvatures, split_by_label, 
 from meshcad_vtk.core.topology.faces import faces_from_mesh, partition
 from meshcad_vtk.core.topology.mesh import FEMesh
 from meshcad_vtk.core.topology.segment import curvature_split
-from meshcad_vtk.errors import InputError, MeshcadWarning
+from meshcad_vtk.errors import InputError
 from meshcad_vtk.io import read_fe
 
 SAMPLES = Path(__file__).resolve().parent.parent / "sample_data"
@@ -208,16 +208,11 @@ def test_cylinder_and_sphere_do_not_split(make):
     # Constant curvature: the curvature split finds nothing to split.
     one = curvature_split(b.points, b.triangles, np.zeros(len(b.triangles), dtype=np.int64))
     assert np.all(one == 0)
-    if make is cylinder_shell:
-        (face,) = faces_from_mesh(mesh)
-        assert len(face.triangles) == len(b.triangles)
-    else:
-        # A sphere has no border to trim by: it is cut in two halves (not by curvature).
-        with pytest.warns(MeshcadWarning, match="no border"):
-            halves = faces_from_mesh(mesh)
-        assert len(halves) == 2
-        n = [len(f.triangles) for f in halves]
-        assert sum(n) == len(b.triangles) and min(n) > 0.4 * len(b.triangles)
+    # Nor the partition: one face (the sphere's has no border, and stays one face on its
+    # sphere base).
+    (face,) = faces_from_mesh(mesh)
+    assert len(face.triangles) == len(b.triangles)
+    assert face.closed == (make is sphere_shell)
 
 
 def test_curvature_split_validation():

@@ -3,7 +3,6 @@ tangent junction) the shared chain is a path of mesh edges, not a traced CAD edg
 curve is moved to where the two fitted surfaces meet (core/edges.blend_soft_chains)."""
 
 import numpy as np
-import pytest
 
 from helpers import box_grid, icosphere, radial_error
 from meshcad_vtk.core.edges import curve_samples, edge_chains
@@ -11,7 +10,6 @@ from meshcad_vtk.core.model import fit_faces
 from meshcad_vtk.core.topology.boundary import boundary_surface
 from meshcad_vtk.core.topology.faces import build_faces, partition
 from meshcad_vtk.core.topology.mesh import FEMesh
-from meshcad_vtk.errors import MeshcadWarning
 
 R = 10.0
 
@@ -20,9 +18,12 @@ def _sphere_halves(level):
     v, f = icosphere(level)
     mesh = FEMesh(points=R * v, cells={"triangle": f})
     b = boundary_surface(mesh)
-    with pytest.warns(MeshcadWarning, match="no border"):
-        labels, names = partition(b, mesh)
-    return build_faces(b, labels, names), mesh
+    # The halves given (a whole sphere stays one face), cut across the centroids' first
+    # principal axis: the cut zigzags between the triangles, and it is soft.
+    c = b.points[b.triangles].mean(axis=1)
+    axis = np.linalg.svd(c - c.mean(axis=0), full_matrices=False)[2][0]
+    labels = ((c - c.mean(axis=0)) @ axis > 0).astype(np.int64)
+    return build_faces(b, labels, {}), mesh
 
 
 def test_the_cut_through_a_sphere_is_soft_a_box_edge_is_not():

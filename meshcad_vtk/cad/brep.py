@@ -459,16 +459,35 @@ def _outward(face, surface, uv, occ_face):
 
     from ..core.topology.geometry import unwrap_periodic
 
-    periodic = bool(surface.periodic[0])
     p, t = face.points, face.triangles
     n_mesh = np.cross(p[t[:, 1]] - p[t[:, 0]], p[t[:, 2]] - p[t[:, 0]])
-    c = unwrap_periodic(uv[t], periodic).mean(axis=1)
-    if periodic:
-        c[:, 0] = np.mod(c[:, 0], 1.0)
+    c = unwrap_periodic(uv[t], *surface.periodic).mean(axis=1)  # evaluation folds it
     n_surf = surface.normals(c[:, 0], c[:, 1])
     if float(np.sum(np.einsum("ij,ij->i", n_surf, n_mesh))) < 0:
         return TopoDS.Face_s(occ_face.Reversed())
     return occ_face
+
+
+def _natural_face(b, face, surface, uv):
+    """A closed face on its surface's whole domain: a seam for each periodic direction
+    (both of a torus base), and a degenerate edge at each pole where the net's end row is
+    one point (a sphere base). Anything else without a border has no loop to be trimmed
+    by."""
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace
+
+    net = surface.control_points
+    ends = [float(np.linalg.norm(net[:, j] - net[0, j], axis=1).max()) for j in (0, -1)]
+    closed = all(surface.periodic) or (surface.periodic[0] and max(ends) <= b.precision)
+    if not closed:
+        raise KernelError("the face has no border and its surface is not closed on itself "
+                          "(periodic in u and v, or in u with a pole at each end of v); "
+                          "give the closed surface a face tag that splits it.")
+    (u0, u1), (v0, v1) = surface.domain
+    mk = BRepBuilderAPI_MakeFace(to_occ_surface(surface), u0, u1, v0, v1, b.precision)
+    if not mk.IsDone():
+        raise KernelError(f"BRepBuilderAPI_MakeFace on the natural bounds failed "
+                          f"(error {mk.Error()}).")
+    return _outward(face, surface, uv, mk.Face())
 
 
 def _make_face(b, face, surface, uv, floops):
@@ -480,8 +499,7 @@ def _make_face(b, face, surface, uv, floops):
     from OCP.TopoDS import TopoDS
 
     if not floops.loops:
-        raise KernelError("the face has no border (a closed surface such as a sphere); "
-                          "split it with a face tag.")
+        return _natural_face(b, face, surface, uv)
     gsurf = to_occ_surface(surface)
     wire_parts, seam_edge = _wire_parts(b, face, surface, uv, floops, gsurf)
     loc = TopLoc_Location()
@@ -508,6 +526,36 @@ def _make_face(b, face, surface, uv, floops):
     occ_face = mk.Face()
     _same_parameter(b, occ_face)
     return _outward(face, surface, uv, occ_face)
+
+
+def _closed_alone(occ_face):
+    """Whether a face is closed on itself: each of its edges a seam (twice in its wire)
+    or degenerate, so no other face can share one."""
+    from OCP.BRep import BRep_Tool
+    from OCP.TopAbs import TopAbs_EDGE
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    exp = TopExp_Explorer(occ_face, TopAbs_EDGE)
+    any_edge = False
+    while exp.More():
+        e = TopoDS.Edge_s(exp.Current())
+        exp.Next()
+        any_edge = True
+        if not (BRep_Tool.Degenerated_s(e) or BRep_Tool.IsClosed_s(e, occ_face)):
+            return False
+    return any_edge
+
+
+def _own_shell(b, occ_face):
+    """A closed shell of one face."""
+    from OCP.TopoDS import TopoDS_Shell
+
+    shell = TopoDS_Shell()
+    b.bb.MakeShell(shell)
+    b.bb.Add(shell, occ_face)
+    shell.Closed(True)
+    return shell
 
 
 def build_brep(items, plan, *, precision):
@@ -556,25 +604,35 @@ def build_brep(items, plan, *, precision):
         common = max(set(reasons), key=reasons.count) if reasons else "no face to build"
         raise KernelError(f"no face could be built ({len(reasons)} failed; the commonest "
                           f"reason: {common}).")
+    # A face on natural bounds (a whole sphere or torus) closes on itself: a shell of its
+    # own, and nothing to sew it to.
+    alone = [f for f in faces if _closed_alone(f)]
+    shells_in = [_own_shell(b, f) for f in alone]
+    rest = [f for f in faces if not any(f.IsSame(a) for a in alone)]
     sew = BRepBuilderAPI_Sewing(precision, True, True, True, False)
-    for f in faces:
+    for f in rest:
         sew.Add(f)
-    sew.Perform()
-    sewn = sew.SewedShape()
-    if sewn.IsNull():
-        raise KernelError("sewing returned no shape.")
-    for fb in built.values():
-        if fb.shape is not None and sew.IsModifiedSubShape(fb.shape):
-            fb.shape = sew.ModifiedSubShape(fb.shape)
+    sewn = None
+    if rest:
+        sew.Perform()
+        sewn = sew.SewedShape()
+        if sewn.IsNull():
+            raise KernelError("sewing returned no shape.")
+        for fb in built.values():
+            if fb.shape is not None and sew.IsModifiedSubShape(fb.shape):
+                fb.shape = sew.ModifiedSubShape(fb.shape)
     out = TopoDS_Compound()
     b.bb.MakeCompound(out)
     solids = shells = 0
     volume = 0.0
-    exp = TopExp_Explorer(sewn, TopAbs_SHELL)
+    found = list(shells_in)
+    if sewn is not None:
+        exp = TopExp_Explorer(sewn, TopAbs_SHELL)
+        while exp.More():
+            found.append(TopoDS.Shell_s(exp.Current()))
+            exp.Next()
     parts = []
-    while exp.More():
-        shell = TopoDS.Shell_s(exp.Current())
-        exp.Next()
+    for shell in found:
         closed = BRepLib.IsClosed_s(shell) if hasattr(BRepLib, "IsClosed_s") else shell.Closed()
         if closed:
             ms = BRepBuilderAPI_MakeSolid(shell)
@@ -591,6 +649,8 @@ def build_brep(items, plan, *, precision):
             shells += 1
     if not parts:  # lone faces: what sewing gave (a face, or a compound of faces)
         parts = [sewn]
+    if sewn is not None and shells_in and len(found) == len(shells_in):
+        parts.append(sewn)  # open faces beside the closed ones, not in any shell
     for p in parts:
         b.bb.Add(out, p)
     shape = parts[0] if len(parts) == 1 else out
@@ -613,4 +673,4 @@ def build_brep(items, plan, *, precision):
                 valid=bool(valid), max_edge_tolerance=edge_tolerances(shape),
                 volume=volume if solids else None,
                 problems=[] if valid else check_problems(shape), faces_built=built,
-                free_edges=int(sew.NbFreeEdges()))
+                free_edges=int(sew.NbFreeEdges()) if rest else 0)

@@ -111,7 +111,7 @@ def _build_once(model):
             f.surface = None
         else:
             f.max_edge_tolerance = fb.max_edge_tolerance
-    check_model(model, brep)
+    check_model(model, brep, chains=chains)
     return brep
 
 
@@ -123,7 +123,7 @@ EDGE_TOLERANCE_LIMIT = 1e-3
 VOLUME_SLACK = 0.005
 
 
-def check_model(model, brep):
+def check_model(model, brep, chains=None):
     """The checks a valid model must pass beyond OCCT's: no gap (edge tolerance above
     :data:`EDGE_TOLERANCE_LIMIT` of the diagonal), every body of a closed mesh a solid,
     and a volume the fitted faces explain (within :data:`VOLUME_SLACK`).
@@ -159,6 +159,7 @@ def check_model(model, brep):
     if blamed:
         problems.append(f"edge tolerance {brep.max_edge_tolerance:.3g} above {limit:.3g} "
                         f"({EDGE_TOLERANCE_LIMIT:g} of the diagonal)")
+    problems += _check_reach(model, brep, built, model.chains if chains is None else chains)
     closed_mesh = not any(FREE_BORDER in f.face.neighbours for f in model.faces)
     if closed_mesh and brep.shells:
         problems.append(f"{brep.shells} bod{'y is' if brep.shells == 1 else 'ies are'} an "
@@ -167,7 +168,19 @@ def check_model(model, brep):
         areas, sampled_volume = _sampled(model)
         brep.volume = _remeasure(brep, sampled_volume)
         mesh_vol = mesh_volume(model.faces)
-        explained = mesh_vol + sum(f.deviation.volume_change for f in built if f.deviation)
+        # What the fitted faces explain, two ways: facet by facet to first order (it
+        # misses the curvature term: 2% on a sphere of 27 nodes), and the volume their
+        # surfaces bound sampled over the mesh's (u, v) triangles (off where a base is
+        # singular, as a cylinder's axis through a cap); the nearer one counts.
+        first = mesh_vol + sum(f.deviation.volume_change for f in built if f.deviation)
+        explained = min((first, sampled_volume), key=lambda v: abs(brep.volume - v))
+        if abs(brep.volume - explained) > VOLUME_SLACK * abs(mesh_vol):
+            # The sampled volume is off by its own chords, second order in the lattice
+            # step (a coarse sphere's facets are large): before blaming, extrapolate it
+            # from a lattice twice as fine (Richardson, error h^2).
+            finer = _sampled(model, samples=8, distances=False)[1]
+            rich = finer + (finer - sampled_volume) / 3.0
+            explained = min((first, rich), key=lambda v: abs(brep.volume - v))
         if abs(brep.volume - explained) > VOLUME_SLACK * abs(mesh_vol):
             problems.append(
                 f"the solids' volume {brep.volume:.6g} differs from the mesh's {mesh_vol:.6g} "
@@ -185,6 +198,49 @@ def check_model(model, brep):
     return problems
 
 
+#: A trimmed face may reach this many times beyond its mesh what its fit's own figures
+#: allow (the largest of its chordal max distance, its edges' arcs over their chords, its
+#: edge tolerance and its fit tolerance): they are sampled maxima, and a fold or a trim
+#: outside the mesh reaches far beyond.
+REACH_MARGIN = 2.0
+
+
+def _check_reach(model, brep, built, chains):
+    """Blame a face whose trimmed B-rep face reaches farther from its mesh than its fit
+    and its edges explain: the surface folds over between the nodes and its edges (a net
+    larger than the data holds), or the trim runs outside the fitted region. Neither
+    shows in the fit's figures, which sample the surface over the mesh's (u, v)
+    triangles; the kernel's triangulation of the trimmed face does."""
+    from ..core.edges import chain_sag
+    from ..core.topology.geometry import TriangleMesh
+    from .step import triangulate_face
+    from ..errors import KernelError
+
+    diag = model.mesh.diagonal
+    out = []
+    for f in built:
+        fb = brep.faces_built[f.id]
+        size = float(np.linalg.norm(np.ptp(f.face.points, axis=0)))
+        try:
+            nodes, _ = triangulate_face(fb.shape, deflection=min(1e-3 * diag, 1e-2 * size))
+        except (KernelError, RuntimeError):
+            continue
+        reach = float(TriangleMesh(f.face.points, f.face.triangles).closest(nodes)[0].max())
+        sag = max([chain_sag(chains[tuple(int(x) for x in c)])
+                   for cs in f.face.neighbours.values() for c in cs
+                   if chains and tuple(int(x) for x in c) in chains] or [0.0])
+        # Within the fit's tolerance is no fold, whatever the figures' own sizes.
+        allowed = REACH_MARGIN * max(f.deviation.max_dist if f.deviation else 0.0, sag,
+                                     fb.max_edge_tolerance, f.surface.fit_report.tolerance)
+        if reach > allowed:
+            _blame(f, f"B-rep check: the trimmed face reaches {reach:.3g} from its mesh, "
+                      f"beyond what its fit ({f.deviation.max_dist:.3g}) and its edges' arcs "
+                      f"({sag:.3g}) explain: the surface folds between its nodes and edges, "
+                      f"or is trimmed outside them")
+            out.append(f"face {f.id} reaches {reach:.3g} from its mesh (fold or trim)")
+    return out
+
+
 def _blame(fr, reason):
     fr.status, fr.reason = "failed", reason
 
@@ -195,11 +251,11 @@ def _mesh_area(fr):
                                       axis=1).sum())
 
 
-def _sampled(model):
+def _sampled(model, samples=4, distances=True):
     """Per face id the area of its surface sampled over its mesh's (u, v) triangles, and
     the volume they bound: the references OCCT's measures are checked against
     (:data:`~meshcad_vtk.cad.brep.GPROP_EPS`)."""
-    pts, tris, data = model.sampled(samples=4)
+    pts, tris, data = model.sampled(samples=samples, distances=distances)
     a, b, c = pts[tris[:, 0]], pts[tris[:, 1]], pts[tris[:, 2]]
     centre = pts.mean(axis=0) if len(pts) else np.zeros(3)
     volume = float(np.einsum("ij,ij->i", a - centre, np.cross(b - centre, c - centre)).sum()) / 6
@@ -262,5 +318,18 @@ def write_step(model, brep, path, *, schema="ap214", units="mm"):
             names.append((fb.shape, f.name or f"face_{f.id}"))
     out = write(brep.shape, path, names=names, schema=schema, units=units,
                 source=model.mesh.source or "")
+    if out["changed"]:
+        # The file is not the model: say so face by face (status, exit code, report).
+        by_name = {f.name or f"face_{f.id}": f for f in model.faces}
+        for name, built, read in out["changed"]:
+            f = by_name.get(name)
+            if f is not None and f.ok:
+                _blame(f, f"STEP check: read back, the face's area is {read:.6g}, built "
+                          f"{built:.6g}: the reader re-trims it on another branch of a "
+                          f"surface that folds near its border")
+        brep.valid = False
+        brep.problems = list(brep.problems) + [
+            f"{len(out['changed'])} face(s) read back from the STEP file differ from the "
+            f"built ones ({', '.join(n for n, _, _ in out['changed'])})"]
     model.timings["step"] = time.perf_counter() - t0
     return out

@@ -109,12 +109,34 @@ def write_step(shape, path, *, names=None, schema="ap214", units="mm", source=""
         status = writer.Write(tmp)
         if status != IFSelect_RetDone:
             raise KernelError(f"{path}: writing STEP failed (status {status}).")
-        back = read_step(tmp)
+        back, named = read_step_faces(tmp)
         got = count(back, "FACE")
         if got != n_faces:
             raise KernelError(f"{path}: wrote {n_faces} faces but OCCT reads back {got}.")
         tol = edge_tolerances(back)
-    return {"faces": got, "max_edge_tolerance": tol}
+    return {"faces": got, "max_edge_tolerance": tol, "changed": _changed(names, named)}
+
+
+def _changed(names, named):
+    """The faces the file does not hold as built: (name, built area, read-back area) for
+    each named face whose area as read back differs from the built one by more than the
+    Gauss rules' agreement. A reader rebuilds a face's trim from its edges when it does
+    not take the written one; where the surface folds over near its border, it finds
+    another branch and trims a flap that was never built."""
+    from .brep import GPROP_AGREE, face_area
+
+    by_name = {}
+    for name, face in named:
+        by_name.setdefault(name, []).append(face)
+    out = []
+    for face, name in names or ():
+        back = by_name.get(str(name), [])
+        if len(back) != 1 or not name:
+            continue  # unnamed or ambiguous: nothing to compare with
+        built, read = face_area(face), face_area(back[0])
+        if abs(read - built) > GPROP_AGREE * max(abs(built), 1e-300):
+            out.append((str(name), float(built), float(read)))
+    return out
 
 
 def read_step_faces(path):

@@ -549,6 +549,21 @@ def meet_chains(chains, fits, *, tolerance=None, feature_angle=30.0, degree=3,
     return out
 
 
+def chain_sag(chain, per_segment=8):
+    """How far a chain's curve runs from the straight segments between its nodes (the arc
+    over each chord): the most the trimmed faces on it reach beyond their mesh there."""
+    t = chain.params
+    f = (np.arange(1, per_segment) / per_segment)[None, :]
+    ts = (t[:-1, None] * (1 - f) + t[1:, None] * f).ravel()
+    a = np.repeat(chain.points[:-1], per_segment - 1, axis=0)
+    ab = np.repeat(chain.points[1:] - chain.points[:-1], per_segment - 1, axis=0)
+    q = chain.curve.evaluate(ts) - a
+    w = np.clip(np.einsum("ij,ij->i", q, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300),
+                0.0, 1.0)
+    d = np.linalg.norm(q - w[:, None] * ab, axis=1)
+    return float(d.max()) if len(d) else 0.0
+
+
 def curve_samples(face, chains, *, per_segment=3, skip_soft=False):
     """Points on the curves of a face's edges: at every node and ``per_segment`` between
     (without the soft chains' with ``skip_soft``).

@@ -17,7 +17,7 @@ import numpy as np
 from ..errors import MeshcadError, MeshcadWarning
 from .fitting.fit import fit_surface
 from .fitting.select import HoldOut
-from .fitting.metrics import deviation, lattice
+from .fitting.metrics import deviation, lattice, pole_triangles
 from .insertion.walton import insert_points
 from .options import OPTIONS, FitOptions
 from .topology.geometry import unwrap_periodic
@@ -158,12 +158,13 @@ class Model:
                            fr))
         return blocks
 
-    def sampled(self, *, samples=None):
+    def sampled(self, *, samples=None, distances=True):
         """The fitted faces sampled over their trimmed domains, for viewing.
 
         Each face's mesh triangles are mapped to (u, v), split ``samples x samples``, and
         the surface is evaluated at the lattice points. Default: 4 on faces of up to 2500
         triangles, fewer on denser faces (about 40,000 sub-triangles per face, at least 1).
+        ``distances=False`` leaves "deviation" zero (the closest-point search is the cost).
 
         Returns
         -------
@@ -183,10 +184,20 @@ class Model:
             n = samples if samples is not None else _view_split(len(f.triangles))
             lat, sub = lattice(n), _lattice_triangles(n)
             uv = s.fit_report.uv[: len(f.points)]
-            tuv = unwrap_periodic(uv[f.triangles], s.periodic[0])
+            tuv = unwrap_periodic(uv[f.triangles], *s.periodic)
             q = np.einsum("rk,mkc->mrc", lat, tuv).reshape(-1, 2)
             p = s.evaluate(q[:, 0], q[:, 1])
-            d, *_ = TriangleMesh(f.points, f.triangles).closest(p)
+            if f.closed:
+                # On a sphere base the (u, v) triangles near a pole are no image of the
+                # facets (polar angles bend them), and none is of a pole's own triangle:
+                # the facets' points projected instead (from the nearest grid samples
+                # around a pole), which tile the surface with no crack.
+                flat = np.einsum("rk,mkc->mrc", lat, f.points[f.triangles]).reshape(-1, 3)
+                p = s.project(flat, u0=q[:, 0], v0=q[:, 1], iterations=20)[2]
+                pole = np.repeat(pole_triangles(tuv, s.periodic[0]), len(lat))
+                if pole.any():
+                    p[pole] = s.project(flat[pole])[2]
+            d = TriangleMesh(f.points, f.triangles).closest(p)[0] if distances else np.zeros(len(p))
             m = len(f.triangles)
             t = (sub[None, :, :] + (np.arange(m) * len(lat))[:, None, None]).reshape(-1, 3)
             pts.append(p)

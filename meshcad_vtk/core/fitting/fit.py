@@ -18,7 +18,7 @@ from ..spline.bspline import BSplineSurface, degree_pair
 from ..topology.geometry import TriangleMesh, unwrap_periodic
 from .problem import NetProblem, least_squares_stage, lm_stage
 from .select import choose_net
-from .param import parametrize, pca_frame
+from .param import parametrize, pca_frame, sphere_uv, torus_uv
 
 #: Default tolerance, relative to the bounding-box diagonal of the points.
 DEFAULT_RELATIVE_TOLERANCE = 1e-4
@@ -44,6 +44,12 @@ EXPLORE_SAMPLE = 2500
 #: it the orthogonal-distance problem is under-determined and LM fits the gaps between
 #: the points (measured on the protocol mesh: 210 nodes on a 10 x 10 net).
 LM_POINTS_PER_CONTROL = 3
+#: Samples per pole of a sphere base along u: two per control column of the largest net,
+#: so every column of the pole row is held to the pole.
+POLE_SAMPLES = 2 * MAX_CONTROL_POINTS
+#: A pole sample's weight, as an edge-curve sample's: the net's end row must close to a
+#: point (a degenerate edge of the B-rep face), not merely near one.
+POLE_WEIGHT = 100.0
 
 
 @dataclass
@@ -137,6 +143,10 @@ def _base(points, triangles, kinds=None):
     remap = np.full(len(points), -1)
     remap[idx] = np.arange(len(idx))
     sub = parametrize(points[idx], remap[triangles], **kw)
+    if sub.kind in ("sphere", "torus"):
+        # The angles place every point (interpolating u across a pole does not).
+        sub.uv = (sphere_uv if sub.kind == "sphere" else torus_uv)(points, sub.info)
+        return sub
     uv_full = np.zeros((len(points), 2))
     uv_full[idx] = sub.uv
     extra = np.flatnonzero(~used)
@@ -152,6 +162,32 @@ def _base(points, triangles, kinds=None):
     uv_full[extra] = ext
     sub.uv = uv_full
     return sub
+
+
+def _with_poles(p, base, weights):
+    """The points, base and weights with :data:`POLE_SAMPLES` heavy samples of each pole
+    of a sphere base at v = 0 and v = 1 (the surface's points on the base's axis)."""
+    from dataclasses import replace
+
+    u = (np.arange(POLE_SAMPLES) + 0.5) / POLE_SAMPLES
+    poles = np.repeat(np.asarray(base.info["poles"], dtype=float), POLE_SAMPLES, axis=0)
+    uv = np.column_stack([np.tile(u, 2), np.repeat([0.0, 1.0], POLE_SAMPLES)])
+    w = np.ones(len(p)) if weights is None else weights
+    return (np.concatenate([p, poles]), replace(base, uv=np.concatenate([base.uv, uv])),
+            np.concatenate([w, np.full(len(poles), POLE_WEIGHT)]))
+
+
+def _collapse_poles(g, degree):
+    """Set each end row of a sphere fit's net to its mean, so the surface closes exactly
+    at its poles; the largest shift goes into the history."""
+    net = g.surf.control_points
+    distinct = net.shape[0] - degree[0]  # periodic u: the last ku rows repeat the first
+    shift = 0.0
+    for j in (0, -1):
+        mean = net[:distinct, j].mean(axis=0)
+        shift = max(shift, float(np.linalg.norm(net[:, j] - mean, axis=1).max()))
+        net[:, j] = mean
+    g.history.append({"poles_collapsed": shift})
 
 
 def _plane_patch(points, tolerance, t0, reason):
@@ -177,14 +213,14 @@ def _plane_patch(points, tolerance, t0, reason):
     return surf
 
 
-def _start_net(n_points, aspect, degree, periodic_u):
+def _start_net(n_points, aspect, degree, periodic_u, periodic_v=False):
     """A first net: a few spans, shaped like the face (aspect = u-length / v-length)."""
     ku, kv = degree
     base = 4
     a = float(np.clip(aspect, 1 / 8, 8))
     nu = int(round(base * np.sqrt(a))) + ku
     nv = int(round(base / np.sqrt(a))) + kv
-    return max(nu, ku + 1 + (1 if periodic_u else 0)), max(nv, kv + 1)
+    return max(nu, ku + 1 + int(periodic_u)), max(nv, kv + 1 + int(periodic_v))
 
 
 @dataclass(frozen=True)
@@ -218,7 +254,7 @@ def _cap(net, cap, degree):
     return nu, nv
 
 
-def _node_rows(uv, triangles, aspect, periodic_u):
+def _node_rows(uv, triangles, aspect, periodic_u, periodic_v=False):
     """The rows of nodes across each direction of the face: a direction the mesh crosses
     in m elements holds m + 1 rows (m around a closed u). A net with more control points
     than rows swings between them, where no node (only points inserted from the nodes)
@@ -233,10 +269,12 @@ def _node_rows(uv, triangles, aspect, periodic_u):
     d = uv[e[:, 1]] - uv[e[:, 0]]
     if periodic_u:
         d[:, 0] -= np.round(d[:, 0])
+    if periodic_v:
+        d[:, 1] -= np.round(d[:, 1])
     du, dv = np.abs(d[:, 0]) * max(aspect, 1e-12), np.abs(d[:, 1])
     out = []
     for along, across, span, closed in ((du, dv, max(aspect, 1e-12), periodic_u),
-                                        (dv, du, 1.0, False)):
+                                        (dv, du, 1.0, periodic_v)):
         sel = along >= across
         h = float(np.median(along[sel])) if sel.any() else 0.0
         rows = span / h + (0 if closed else 1) if h > 0 else MAX_CONTROL_POINTS
@@ -276,12 +314,13 @@ class _Growth:
 
 
 def _grow(p, uv0, degree, periodic_u, aspect, *, size, tolerance, smoothing, weights,
-          lm_iterations, cap):
+          lm_iterations, cap, fixed=None, periodic_v=False):
     """Fit nets of growing size until the max distance at the points meets the target
     (``TOLERANCE_MARGIN`` of the tolerance), the cap is reached or the growth stalls;
     one net only when ``size`` is given. Keeps the best net seen."""
     history = []
-    net = size if size is not None else _cap(_start_net(cap.points, aspect, degree, periodic_u),
+    net = size if size is not None else _cap(_start_net(cap.points, aspect, degree, periodic_u,
+                                                        periodic_v),
                                              cap, degree)
     target = TOLERANCE_MARGIN * tolerance
     best = None
@@ -300,7 +339,8 @@ def _grow(p, uv0, degree, periodic_u, aspect, *, size, tolerance, smoothing, wei
             # answer (the full data would not even try LM on it): grow from the sample's
             # error. Only the first net: after it the growth rule is close.
             ps, uvs, ws = explore
-            st = least_squares_stage(NetProblem(ps, net, degree, periodic_u, smoothing, ws), ps, uvs)
+            st = least_squares_stage(NetProblem(ps, net, degree, periodic_u, smoothing, ws,
+                                                periodic_v=periodic_v), ps, uvs)
             explore = None
             if st["d"].max() > 2.0 * target:
                 history.append({"net": tuple(net), "lsq_max": float(st["d"].max()),
@@ -309,7 +349,8 @@ def _grow(p, uv0, degree, periodic_u, aspect, *, size, tolerance, smoothing, wei
                 net = _next_net(net, st["d"].max(), target, degree, cap)
                 continue
         explore = None
-        prob = NetProblem(p, net, degree, periodic_u, smoothing, weights)
+        prob = NetProblem(p, net, degree, periodic_u, smoothing, weights, fixed=fixed,
+                          periodic_v=periodic_v)
         st = least_squares_stage(prob, p, uv0)
         entry = {"net": tuple(net), "lsq_max": float(st["d"].max()),
                  "lsq_rms": float(np.sqrt(np.mean(st["d"] ** 2)))}
@@ -364,19 +405,19 @@ def _miss_reason(g, tolerance, size, cap, degree):
 
 
 def _select(p, g, degree, periodic_u, *, smoothing, weights, lm_iterations, tolerance,
-            holdout, cap):
+            holdout, cap, fixed=None, periodic_v=False):
     """The net and stiffness with the least error at held-out nodes (:mod:`.select`),
     fitted on all the points; ``g`` (the grown net's state) updated in place."""
     limit = max(cap.total, (degree[0] + 1) * (degree[1] + 1))
     choice = choose_net(p, g.uv, weights, g.net, degree, periodic_u, smoothing, holdout,
-                        cap=(cap.u, cap.v), max_total=limit)
+                        cap=(cap.u, cap.v), max_total=limit, periodic_v=periodic_v)
     if choice is None:
         return None
     entry = {"net": tuple(choice.net), "selected": True, "stiffness": choice.stiffness,
              "held_out_rms": choice.error, "tried": choice.tried}
     if tuple(choice.net) != tuple(g.net) or choice.stiffness > 0:
         prob = NetProblem(p, choice.net, degree, periodic_u, smoothing, weights,
-                          stiffness=choice.stiffness)
+                          stiffness=choice.stiffness, fixed=fixed, periodic_v=periodic_v)
         st = least_squares_stage(prob, p, g.uv)
         entry.update(lsq_max=float(st["d"].max()))
         if lm_iterations > 0 and len(p) >= LM_POINTS_PER_CONTROL * choice.net[0] * choice.net[1]:
@@ -466,25 +507,36 @@ def fit_surface(points, *, degree=3, control_points=None, tolerance=None, triang
     except ParametrizationError as exc:
         surf = _plane_patch(p, tolerance, t0, f"no parametrization ({exc}): plane patch")
         return surf
+    n_own = len(p)
+    fixed = None
+    if base.kind == "sphere":
+        p, base, weights = _with_poles(p, base, weights)
+        fixed = np.arange(len(p)) >= n_own
     # Heavier points (edge-curve constraints) sit on the border only: they do not raise
     # the cap on the net, which is what the face's own points can determine.
     n_cap = len(p) if weights is None else int(np.count_nonzero(weights <= 1.0)) or len(p)
-    periodic_u = bool(base.periodic_u)
-    rows = None if size is not None else _node_rows(base.uv, triangles, base.aspect, periodic_u)
+    periodic_u, periodic_v = bool(base.periodic_u), bool(base.periodic_v)
+    rows = None if size is not None else _node_rows(base.uv, triangles, base.aspect, periodic_u,
+                                                    periodic_v)
     asked = degree
     degree = _fitting_degree(degree, rows, periodic_u)
     if rows is None:
         cap = _Cap(n_cap)
     else:
-        cap = _Cap(n_cap, max(rows[0], degree[0] + 1 + int(periodic_u)), max(rows[1], degree[1] + 1))
+        cap = _Cap(n_cap, max(rows[0], degree[0] + 1 + int(periodic_u)),
+                   max(rows[1], degree[1] + 1 + int(periodic_v)))
     g = _grow(p, base.uv, degree, bool(base.periodic_u), base.aspect, size=size,
               tolerance=tolerance, smoothing=smoothing, weights=weights,
-              lm_iterations=lm_iterations, cap=cap)
+              lm_iterations=lm_iterations, cap=cap, fixed=fixed, periodic_v=periodic_v)
     if tuple(degree) != tuple(asked):
         g.history.insert(0, {"degree": tuple(degree), "asked": tuple(asked), "node_rows": rows})
     if holdout is not None and size is None and len(p) <= SELECT_MAX_POINTS:
         _select(p, g, degree, bool(base.periodic_u), smoothing=smoothing, weights=weights,
-                lm_iterations=lm_iterations, tolerance=tolerance, holdout=holdout, cap=cap)
+                lm_iterations=lm_iterations, tolerance=tolerance, holdout=holdout, cap=cap,
+                fixed=fixed, periodic_v=periodic_v)
+    if base.kind == "sphere":
+        _collapse_poles(g, degree)
+        g.uv, g.d = g.uv[:n_own], g.d[:n_own]
     met = bool(g.d.max() <= tolerance)
     status, reason = ("ok", "") if met else (
         "tolerance_missed", _miss_reason(g, tolerance, size, cap, degree))

@@ -117,7 +117,7 @@ def lattice(n):
     return np.column_stack([1 - a.sum(1), a[:, 0], a[:, 1]])
 
 
-def _edge_lattice(triangles, tuv, n):
+def _edge_lattice(triangles, tuv, n, periodic=(False, False)):
     """(u, v) of every mesh vertex and of n - 1 points inside every edge, each once.
 
     ``tuv`` (m, 3, 2) is per-triangle (unwrapped across a periodic seam); an edge takes
@@ -133,8 +133,23 @@ def _edge_lattice(triangles, tuv, n):
     out = [ua[vfirst]]
     if n > 1:
         f = (np.arange(1, n) / n)[None, :, None]
-        out.append((ua[first][:, None] * (1 - f) + ub[first][:, None] * f).reshape(-1, 2))
+        a0, step = ua[first], ub[first] - ua[first]
+        for axis in (0, 1):
+            if periodic[axis]:
+                step[:, axis] -= np.round(step[:, axis])  # each edge the short way round
+        out.append((a0[:, None] + step[:, None] * f).reshape(-1, 2))
     return np.concatenate(out)
+
+
+def pole_triangles(tri_uv, periodic_u):
+    """Triangles whose corners go once around a periodic u (their wrapped steps in u add
+    up to a whole turn): they contain a pole of a sphere base, and no (u, v) triangle
+    is their image, so (u, v) cannot be interpolated over them. (m,) bool."""
+    if not periodic_u:
+        return np.zeros(len(tri_uv), dtype=bool)
+    du = np.diff(tri_uv[:, [0, 1, 2, 0], 0], axis=1)
+    du -= np.round(du)
+    return np.abs(np.round(du.sum(axis=1))) >= 1
 
 
 def surface_distance(surface, points, *, uv=None):
@@ -180,15 +195,22 @@ def deviation(surface, points, triangles, *, uv=None, samples=3, diagonal=None):
     if uv is None:
         u, v, _ = surface.project(points)
         uv = np.column_stack([u, v])
-    periodic_u = bool(surface.periodic[0])
+    periodic_u, periodic_v = (bool(x) for x in surface.periodic)
     rule = subtriangle_rule(samples)
     corners = points[triangles]  # (m, 3, 3)
     area = 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1)
 
     # Mesh -> surface: quadrature on the mesh triangles, plus the vertices for the max.
     q = np.einsum("rk,mkc->mrc", rule, corners).reshape(-1, 3)
-    q_uv = np.einsum("rk,mkc->mrc", rule, unwrap_periodic(uv[triangles], periodic_u)).reshape(-1, 2)
-    _, _, foot = surface.project(q, u0=q_uv[:, 0], v0=q_uv[:, 1], iterations=20)
+    tuv = unwrap_periodic(uv[triangles], periodic_u, periodic_v)
+    pole = np.repeat(pole_triangles(tuv, periodic_u), len(rule))
+    q_uv = np.einsum("rk,mkc->mrc", rule, tuv).reshape(-1, 2)
+    foot = np.empty_like(q)
+    _, _, foot[~pole] = surface.project(q[~pole], u0=q_uv[~pole, 0], v0=q_uv[~pole, 1],
+                                        iterations=20)
+    if pole.any():
+        # Around a pole: from the nearest samples of a parameter grid instead.
+        _, _, foot[pole] = surface.project(q[pole])
     d_q = np.linalg.norm(q - foot, axis=1)
     w_q = np.repeat(area / len(rule), len(rule))
     # The volume between the facets and the surface, outward positive: what the fit adds
@@ -205,19 +227,22 @@ def deviation(surface, points, triangles, *, uv=None, samples=3, diagonal=None):
 
     # Surface -> mesh: the trimmed surface sampled over the mesh's image in (u, v),
     # weighted by the surface's own area element |Su x Sv| du dv.
-    tuv = unwrap_periodic(uv[triangles], periodic_u)
-    s_uv = np.einsum("rk,mkc->mrc", rule, tuv).reshape(-1, 2)
+    keep = ~pole_triangles(tuv, periodic_u)
+    s_uv = np.einsum("rk,mkc->mrc", rule, tuv[keep]).reshape(-1, 2)
     s_pts, su, sv = surface.derivatives(s_uv[:, 0], s_uv[:, 1], order=1)
-    duv_area = 0.5 * np.abs((tuv[:, 1, 0] - tuv[:, 0, 0]) * (tuv[:, 2, 1] - tuv[:, 0, 1])
-                            - (tuv[:, 2, 0] - tuv[:, 0, 0]) * (tuv[:, 1, 1] - tuv[:, 0, 1]))
+    t = tuv[keep]
+    duv_area = 0.5 * np.abs((t[:, 1, 0] - t[:, 0, 0]) * (t[:, 2, 1] - t[:, 0, 1])
+                            - (t[:, 2, 0] - t[:, 0, 0]) * (t[:, 1, 1] - t[:, 0, 1]))
     w_s = np.repeat(duv_area / len(rule), len(rule)) * np.linalg.norm(np.cross(su, sv), axis=1)
+    if pole.any():
+        # The surface over a pole's triangles: their samples' foot points, by facet area.
+        s_pts = np.concatenate([s_pts, foot[pole]])
+        w_s = np.concatenate([w_s, w_q[pole]])
     mesh = TriangleMesh(points, triangles)
     d_s, *_ = mesh.closest(s_pts)
     # The surface along the triangles' edges, for the max: the vertices and each edge's
     # inner lattice points, once per edge (not once per triangle).
-    e_uv = _edge_lattice(triangles, tuv, samples)
-    if periodic_u:
-        e_uv[:, 0] = np.mod(e_uv[:, 0], 1.0)
+    e_uv = _edge_lattice(triangles, tuv, samples, (periodic_u, periodic_v))
     d_e, *_ = mesh.closest(surface.evaluate(e_uv[:, 0], e_uv[:, 1]))
     tot_s = max(w_s.sum(), 1e-300)
     rms_to_mesh = float(np.sqrt(np.sum(w_s * d_s ** 2) / tot_s))

@@ -1,8 +1,9 @@
 """Base parametrizations of a face: plane, cylinder, harmonic (mesh) map of a disk,
-periodic harmonic map of an annulus.
+periodic harmonic map of an annulus, and for a closed face with no border the angles of
+a sphere (about its centre) or of a torus (about its axis and core circle).
 
 Each maps the face's points to (u, v) in [0, 1]^2 (u in [0, 1) and periodic for a closed
-cylinder or an annulus). :func:`parametrize` tries every base that applies and keeps the
+cylinder, an annulus, a sphere or a torus; v periodic too for a torus). :func:`parametrize` tries every base that applies and keeps the
 one with the least distortion and no flipped triangles (method.md, "Surface fit").
 """
 
@@ -32,11 +33,13 @@ class Parametrization:
     Attributes
     ----------
     kind : str
-        "plane", "cylinder", "harmonic" or "annulus".
+        "plane", "cylinder", "harmonic", "annulus", "sphere" or "torus".
     uv : (n, 2) float
         Parameters in [0, 1]^2.
     periodic_u : bool
-        u wraps around (a closed cylinder or an annulus).
+        u wraps around (a closed cylinder, an annulus, a sphere or a torus).
+    periodic_v : bool
+        v wraps around too (a torus).
     distortion : float
         Area-weighted mean of the conformal and area distortion of the map (0 = isometry
         up to scale).
@@ -49,6 +52,7 @@ class Parametrization:
     kind: str
     uv: np.ndarray
     periodic_u: bool = False
+    periodic_v: bool = False
     distortion: float = np.inf
     flipped: int = 0
     aspect: float = 1.0
@@ -710,6 +714,129 @@ def annulus_parametrization(points, triangles):
                            info={"loops": (loop_a, loop_b), "cut": path, "u_weights": weights})
 
 
+def _ray_hits(centre, direction, points, triangles):
+    """Where the ray from ``centre`` along ``direction`` meets a surface that is
+    star-shaped about the centre: on the nearest triangle whose corner rays span it."""
+    c = points[triangles] - centre  # (m, 3 corners, 3)
+    m = c.transpose(0, 2, 1)  # columns are the corners' rays
+    ok = np.abs(np.linalg.det(m)) > 1e-300
+    lam = np.full((len(c), 3), -1.0)
+    rhs = np.broadcast_to(direction, (int(ok.sum()), 3))[..., None]
+    lam[ok] = np.linalg.solve(m[ok], rhs)[..., 0]
+    s = lam.sum(axis=1)
+    inside = (lam >= -1e-9 * np.abs(lam).max(axis=1, keepdims=True)).all(axis=1) & (s > 0)
+    if not inside.any():
+        raise ParametrizationError("no triangle meets the pole ray: not star-shaped")
+    # direction = sum(lam_i c_i), so direction / sum(lam) lies on the triangle's plane.
+    hit = np.flatnonzero(inside)[np.argmin(1.0 / s[inside])]
+    return hit, centre + direction / s[hit]
+
+
+def pole_point(points, centre, direction, near):
+    """The surface's point on the ray from ``centre`` along ``direction``: the height at
+    the ray of the least-squares quadric (6 coefficients) through the ``near`` points,
+    in the frame whose third axis is the ray. A facet's point lies a chordal sag inside
+    a curved face; the quadric through the nodes (and the points inserted on the smooth
+    patches between them) does not."""
+    a = direction / np.linalg.norm(direction)
+    e1 = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(a, e1)
+    q = points[near] - centre
+    x, y, h = q @ e1, q @ e2, q @ a
+    design = np.column_stack([np.ones_like(x), x, y, x * x, x * y, y * y])
+    coef, *_ = np.linalg.lstsq(design, h, rcond=None)
+    return centre + float(coef[0]) * a
+
+
+def sphere_uv(points, info):
+    """(u, v) of points on the spherical angles of a sphere base's ``info``."""
+    from ..topology.geometry import unit_rows
+
+    r = unit_rows(points - info["centre"])
+    v = np.arccos(np.clip(r @ info["axis"], -1.0, 1.0)) / np.pi
+    u = np.mod(np.arctan2(r @ info["e2"], r @ info["e1"]) / (2 * np.pi), 1.0)
+    u[u >= 1.0] = 0.0  # mod can round a tiny negative up to 1.0
+    return np.column_stack([u, v])
+
+
+def sphere_parametrization(points, triangles):
+    """Spherical angles about the centre of a closed face that is star-shaped about it:
+    u the azimuth about an axis through the centre (periodic), v the polar angle over pi,
+    the poles at v = 0 and v = 1 (where the fit closes the net's end rows to the
+    surface's points on the axis, ``info["poles"]``). The axis is the principal direction
+    of the points whose spread stands furthest from the other two (the long axis of a
+    prolate body, the short one of an oblate), so the poles sit where the shape is round
+    about them."""
+    from ..topology.geometry import euler_characteristic, star_centre
+
+    if triangles is None or len(triangles) == 0:
+        raise ParametrizationError("the sphere base needs the face's triangles")
+    if _border_loops(triangles, len(points)):
+        raise ParametrizationError("face has a border: not a closed surface")
+    euler = euler_characteristic(triangles)
+    if euler != 2:
+        raise ParametrizationError(f"closed face of Euler characteristic {euler}: not a sphere")
+    centre, least = star_centre(points, triangles)
+    if not least > 0.0:
+        raise ParametrizationError(
+            f"closed face is not star-shaped about its centroid (least cosine {least:.3g})")
+    d = points - centre
+    w, vec = np.linalg.eigh(d.T @ d)
+    axis = vec[:, 2] if w[2] - w[1] >= w[1] - w[0] else vec[:, 0]
+    e1 = vec[:, 1]
+    info = {"centre": centre, "axis": axis, "e1": e1, "e2": np.cross(axis, e1)}
+    # Each pole from the quadric through the ring of nodes about its triangle (a wider
+    # cap biases the quadric more than its noise averages out: 4% of the sag at 642 nodes
+    # on a sphere, 13% at 162, against 18% and 63% with two rings).
+    poles = []
+    for direction in (axis, -axis):
+        hit, _ = _ray_hits(centre, direction, points, triangles)
+        near = np.zeros(len(points), dtype=bool)
+        near[triangles[hit]] = True
+        for _ in range(1):  # one ring
+            near[triangles[near[triangles].any(axis=1)]] = True
+        poles.append(pole_point(points, centre, direction, np.flatnonzero(near)))
+    info["poles"] = tuple(poles)
+    return Parametrization("sphere", sphere_uv(points, info), periodic_u=True, info=info)
+
+
+def torus_uv(points, info):
+    """(u, v) of points on the angles of a torus base's ``info``: u about the axis, v
+    about the core circle, both in [0, 1) and periodic."""
+    q = points - info["centre"]
+    h = q @ info["axis"]
+    x, y = q @ info["e1"], q @ info["e2"]
+    rho = np.hypot(x, y)
+    u = np.mod(np.arctan2(y, x) / (2 * np.pi), 1.0)
+    v = np.mod(np.arctan2(h, rho - info["radius"]) / (2 * np.pi), 1.0)
+    uv = np.column_stack([u, v])
+    uv[uv >= 1.0] = 0.0  # mod can round a tiny negative up to 1.0
+    return uv
+
+
+def torus_parametrization(points, triangles):
+    """The angles of a closed genus-1 face about its axis (u) and about its core circle
+    (v), both periodic: one-to-one when every ray from the core circle meets the face
+    once (:func:`~meshcad_vtk.core.topology.geometry.torus_frame`)."""
+    from ..topology.geometry import euler_characteristic, torus_frame
+
+    if triangles is None or len(triangles) == 0:
+        raise ParametrizationError("the torus base needs the face's triangles")
+    if _border_loops(triangles, len(points)):
+        raise ParametrizationError("face has a border: not a closed surface")
+    euler = euler_characteristic(triangles)
+    if euler != 0:
+        raise ParametrizationError(f"closed face of Euler characteristic {euler}: not a torus")
+    frame, least = torus_frame(points, triangles)
+    if not least > 0.0:
+        raise ParametrizationError(
+            f"closed face is not met once by the rays from its core circle (least cosine "
+            f"{least:.3g})")
+    return Parametrization("torus", torus_uv(points, frame), periodic_u=True, periodic_v=True,
+                           info=frame)
+
+
 def _wrapping_loops(triangles, n, u):
     """How many border loops go around a periodic u (u in [0, 1), period 1): those whose
     unwrapped u changes by a whole turn along the loop."""
@@ -759,18 +886,23 @@ def parametrize(points, triangles=None, *, kinds=("plane", "cylinder", "harmonic
     judge = triangles
     if judge is None:
         judge = scatter_triangulation(points)
+    elif not _border_loops(triangles, len(points)):
+        # A closed face (no border) has these bases: the others need a border to map.
+        kinds = ("sphere", "torus")
     builders = {
         "plane": lambda: plane_parametrization(points, triangles),
         "cylinder": lambda: cylinder_parametrization(points, triangles),
         "harmonic": lambda: harmonic_parametrization(points, triangles),
         "annulus": lambda: annulus_parametrization(points, triangles),
+        "sphere": lambda: sphere_parametrization(points, triangles),
+        "torus": lambda: torus_parametrization(points, triangles),
     }
     unknown = set(kinds) - set(builders)
     if unknown:
         raise InputError(f"Unknown parametrization {sorted(unknown)}; choose from {sorted(builders)}.")
     best, tried = None, {}
     for kind in kinds:
-        if kind in ("harmonic", "annulus") and triangles is None:
+        if kind in ("harmonic", "annulus", "sphere", "torus") and triangles is None:
             continue
         try:
             cand = builders[kind]()
@@ -778,7 +910,7 @@ def parametrize(points, triangles=None, *, kinds=("plane", "cylinder", "harmonic
             tried[kind] = str(exc)
             continue
         uvj = cand.uv.copy()
-        if cand.periodic_u and triangles is not None:
+        if cand.periodic_u and triangles is not None and kind not in ("sphere", "torus"):
             wraps = _wrapping_loops(triangles, len(points), uvj[:, 0])
             if wraps != 2:
                 # A periodic surface is trimmed by a seam between two loops around it (a
@@ -786,9 +918,12 @@ def parametrize(points, triangles=None, *, kinds=("plane", "cylinder", "harmonic
                 tried[kind] = f"periodic, but {wraps} loop(s) go around it (a tube has 2)"
                 continue
         if cand.periodic_u:
-            # Judge a periodic map on triangles that do not straddle the seam.
+            # Judge a periodic map on triangles that do not straddle a seam.
             tu = uvj[judge, 0]
             straddle = tu.max(1) - tu.min(1) > 0.5
+            if cand.periodic_v:
+                tv = uvj[judge, 1]
+                straddle |= tv.max(1) - tv.min(1) > 0.5
             tri = judge[~straddle]
         else:
             tri = judge
@@ -798,7 +933,9 @@ def parametrize(points, triangles=None, *, kinds=("plane", "cylinder", "harmonic
         uvs = uvj * np.array([max(cand.aspect, 1e-12), 1.0])
         cand.distortion, cand.flipped = distortion(points, tri, uvs)
         tried[kind] = (cand.distortion, cand.flipped)
-        if cand.flipped > FLIP_TOLERANCE * len(tri):
+        # The sphere base is one-to-one by its star-shape test; a flip in its linear (u, v)
+        # triangles is the polar chart bending a triangle near a pole, not a fold.
+        if cand.flipped > FLIP_TOLERANCE * len(tri) and kind != "sphere":
             continue
         if _prefer(cand, best):
             best = cand

@@ -30,26 +30,31 @@ class NetProblem:
     """
 
     def __init__(self, points, net, degree, periodic_u, smoothing, weights=None,
-                 stiffness=0.0):
+                 stiffness=0.0, fixed=None, periodic_v=False):
         self.points = points
         self.w = weights
+        # Points whose parameters are given, not found (a sphere base's pole samples).
+        self.fixed = None if fixed is None or not np.any(fixed) else np.flatnonzero(fixed)
         self.net = net
         self.degree = degree
         self.periodic_u = periodic_u
+        self.periodic_v = bool(periodic_v)
         self.smoothing = smoothing
         self.stiffness = float(stiffness)
-        self.smooth, self.pattern = structure(tuple(net), tuple(degree), bool(periodic_u))
+        self.smooth, self.pattern = structure(tuple(net), tuple(degree), bool(periodic_u),
+                                              self.periodic_v)
         self.lmat = self.smooth.lmat
         nu, nv = net
         self.knots = (periodic_knots(nu, degree[0]) if periodic_u else clamped_knots(nu, degree[0]),
-                      clamped_knots(nv, degree[1]))
+                      periodic_knots(nv, degree[1]) if self.periodic_v
+                      else clamped_knots(nv, degree[1]))
         self.n = nu * nv
         # Least squares has n unknowns, LM 3n.
         self.dense_lsq = self.n <= DENSE_UNKNOWNS
         self.dense_lm = 3 * self.n <= DENSE_UNKNOWNS
 
     def rows(self, uv):
-        return rows_at(uv, self.net, self.degree, self.periodic_u)
+        return rows_at(uv, self.net, self.degree, self.periodic_u, self.periodic_v)
 
     def _positions(self, rows):
         """Where each block entry of ``rows`` lands among the pattern's entries."""
@@ -107,7 +112,10 @@ class NetProblem:
         net = c.reshape(nu, nv, 3)
         if self.periodic_u:
             net = np.concatenate([net, net[: self.degree[0]]], axis=0)
-        return BSplineSurface(net, self.knots, self.degree, periodic=(self.periodic_u, False))
+        if self.periodic_v:
+            net = np.concatenate([net, net[:, : self.degree[1]]], axis=1)
+        return BSplineSurface(net, self.knots, self.degree,
+                              periodic=(self.periodic_u, self.periodic_v))
 
     def lm_system(self, rows, dirs, c, foot):
         """The Levenberg-Marquardt normal system at a foot-point state (eq. 38), undamped.
@@ -174,6 +182,15 @@ def orthogonal(surf, points, uv, newton=4, prob=None, first=None):
     tol = FOOT_TOL if prob is not None else 1e-11
     u, v, basis, (foot, su, sv) = surf.foot_points(points, uv[:, 0], uv[:, 1], newton,
                                                     first=first, tol=tol)
+    fixed = None if prob is None else prob.fixed
+    if fixed is not None:
+        # Back to their given parameters, with the surface and basis there.
+        u[fixed], v[fixed] = surf._fold(uv[fixed, 0], 0), surf._fold(uv[fixed, 1], 1)
+        fb = surf._basis(u[fixed], v[fixed], 1)
+        for whole, part in zip(basis, fb):
+            whole[..., fixed] = part
+        s, dsu, dsv = surf._combine(*fb, 1)
+        foot[fixed], su[fixed], sv[fixed] = s, dsu, dsv
     d = np.linalg.norm(points - foot, axis=1)
     uv = np.column_stack([u, v])
     if prob is None:
@@ -188,6 +205,8 @@ def rows_of(prob, basis):
     iu, iv, du, dv = basis
     if prob.periodic_u:
         iu = np.mod(iu, prob.net[0])
+    if prob.periodic_v:
+        iv = np.mod(iv, prob.net[1])
     return Rows(iu.T, iv.T, du[0].T, dv[0].T, prob.net)
 
 

@@ -32,6 +32,9 @@ MIN_HELD_OUT = 2 * FOLDS
 STIFFNESS = (0.0, 1e-4, 1e-3, 1e-2, 1e-1)
 #: Each net direction is tried at these fractions of the grown net (and one step above).
 NET_STEPS = (1.25, 1.0, 0.8, 0.64, 0.5)
+#: Newton steps that take a held-out node from its parameters on the full fit to its foot
+#: point on a refitted surface (a warm start: the surfaces differ little).
+HELD_OUT_NEWTON = 6
 
 
 @dataclass
@@ -74,7 +77,7 @@ def folds(holdout, n_points, k=FOLDS, seed=0):
 
 
 def held_out_error(points, uv, weights, net, degree, periodic_u, smoothing, stiffnesses,
-                   splits):
+                   splits, periodic_v=False):
     """RMS distance of held-out nodes to the fits without them, for each stiffness.
 
     Least squares at fixed parameters (those of the fit on all points): the normal
@@ -84,7 +87,7 @@ def held_out_error(points, uv, weights, net, degree, periodic_u, smoothing, stif
     -------
     dict[float, float]
     """
-    prob = NetProblem(points, net, degree, periodic_u, smoothing, weights)
+    prob = NetProblem(points, net, degree, periodic_u, smoothing, weights, periodic_v=periodic_v)
     rows = prob.rows(uv)
     gram = prob.gram(rows, weights)
     rhs = prob.rhs(rows)
@@ -102,6 +105,9 @@ def held_out_error(points, uv, weights, net, degree, periodic_u, smoothing, stif
             except FitError:
                 sq[mu] = np.inf
                 continue
+            # The node's distance to the refitted surface, from its foot point on the fit
+            # with it: a point distance at fixed parameters would count the other net's
+            # tangential drift as error, which favours the net the parameters came from.
             s = prob.surface(c)
             d = s.evaluate(uv[nodes, 0], uv[nodes, 1]) - points[nodes]
             sq[mu] += float(np.einsum("ij,ij->", d, d))
@@ -116,7 +122,7 @@ def _ladder(n, lowest, cap):
 
 
 def choose_net(points, uv, weights, net, degree, periodic_u, smoothing, holdout, *,
-               cap=None, max_total=None):
+               cap=None, max_total=None, periodic_v=False):
     """The net near ``net`` and the stiffness with the least held-out error.
 
     A coordinate search: the stiffness at ``net``, then the u size, then the v size
@@ -146,7 +152,7 @@ def choose_net(points, uv, weights, net, degree, periodic_u, smoothing, holdout,
     splits = folds(holdout, len(points))
     ku, kv = degree
     low_u = ku + 1 + (1 if periodic_u else 0)
-    low_v = kv + 1
+    low_v = kv + 1 + (1 if periodic_v else 0)
     cap = cap or (max(net[0], 4 * net[0]), max(net[1], 4 * net[1]))
     tried = {}
 
@@ -154,7 +160,7 @@ def choose_net(points, uv, weights, net, degree, periodic_u, smoothing, holdout,
         key_missing = [mu for mu in mus if (nt, mu) not in tried]
         if key_missing:
             errs = held_out_error(points, uv, weights, nt, degree, periodic_u, smoothing,
-                                  key_missing, splits)
+                                  key_missing, splits, periodic_v)
             tried.update({(nt, mu): e for mu, e in errs.items()})
         return min((tried[(nt, mu)], mu) for mu in mus)
 

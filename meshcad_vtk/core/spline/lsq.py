@@ -47,7 +47,7 @@ def difference(n, order, periodic):
     return d.tocsr()
 
 
-def smoothing_matrix(net, periodic_u=False):
+def smoothing_matrix(net, periodic_u=False, periodic_v=False):
     """Thin-plate energy on the control net: second differences uu, uv and vv.
 
     Returns a sparse (r, nu * nv) matrix L; the energy is |L c|^2. It acts on control
@@ -59,9 +59,10 @@ def smoothing_matrix(net, periodic_u=False):
     if nu >= 3:
         blocks.append(sp.kron(difference(nu, 2, periodic_u), iv))
     if nv >= 3:
-        blocks.append(sp.kron(iu, difference(nv, 2, False)))
+        blocks.append(sp.kron(iu, difference(nv, 2, periodic_v)))
     if nu >= 2 and nv >= 2:
-        blocks.append(np.sqrt(2.0) * sp.kron(difference(nu, 1, periodic_u), difference(nv, 1, False)))
+        blocks.append(np.sqrt(2.0) * sp.kron(difference(nu, 1, periodic_u),
+                                             difference(nv, 1, periodic_v)))
     if not blocks:
         return sp.csr_matrix((0, nu * nv))
     return sp.vstack(blocks).tocsr()
@@ -160,12 +161,12 @@ class Rows:
         return np.bincount(self.cols.ravel(), (self.vals * self.vals).ravel(), minlength=self.n)
 
 
-def rows_at(uv, net, degree, periodic_u):
+def rows_at(uv, net, degree, periodic_u, periodic_v=False):
     """:class:`Rows` of the fit's basis at parameters uv in [0, 1]^2 (as design_matrix)."""
     nu, nv = net
     ku, kv = degree
     _, cu, bu = basis_1d(nu, ku, periodic_u, uv[:, 0])
-    _, cv, bv = basis_1d(nv, kv, False, uv[:, 1])
+    _, cv, bv = basis_1d(nv, kv, periodic_v, uv[:, 1])
     return Rows(cu, cv, bu, bv, net)
 
 
@@ -176,14 +177,14 @@ class Smoothing:
     so the entries' pairwise products are kept and only reweighted per parameter set.
     """
 
-    def __init__(self, net, periodic_u, degree=(3, 3)):
-        self.lmat = smoothing_matrix(net, periodic_u)
+    def __init__(self, net, periodic_u, degree=(3, 3), periodic_v=False):
+        self.lmat = smoothing_matrix(net, periodic_u, periodic_v)
         self.n = net[0] * net[1]
         # Each control point's share of the domain: the integral of its basis function,
         # (t[j+k+1] - t[j]) / (k + 1) per direction. Uniform data covers a control point
         # in proportion to it; corner and edge functions have smaller shares.
         shares = []
-        for n_dir, k, per in ((net[0], degree[0], periodic_u), (net[1], degree[1], False)):
+        for n_dir, k, per in ((net[0], degree[0], periodic_u), (net[1], degree[1], periodic_v)):
             if per:
                 shares.append(np.full(n_dir, 1.0 / n_dir))
             else:
@@ -253,16 +254,18 @@ class Pattern:
     ``idx3[a][b]``, aligned with P's entries.
     """
 
-    def __init__(self, net, degree, periodic_u, smooth):
+    def __init__(self, net, degree, periodic_u, smooth, periodic_v=False):
         nu, nv = net
         ku, kv = degree
         n = nu * nv
         cells_u = np.arange(nu if periodic_u else nu - ku)
-        cells_v = np.arange(nv - kv)
+        cells_v = np.arange(nv if periodic_v else nv - kv)
         cu = cells_u[:, None] + np.arange(ku + 1)
         if periodic_u:
             cu = np.mod(cu, nu)
         cv = cells_v[:, None] + np.arange(kv + 1)
+        if periodic_v:
+            cv = np.mod(cv, nv)
         cols = (cu[:, None, :, None] * nv + cv[None, :, None, :]).reshape(-1, (ku + 1) * (kv + 1))
         keys = np.concatenate([(cols[:, :, None] * n + cols[:, None, :]).ravel(),
                                smooth.pr * n + smooth.pc, np.arange(n) * (n + 1)])
@@ -305,11 +308,11 @@ class Pattern:
 
 
 @functools.lru_cache(maxsize=32)
-def structure(net, degree, periodic_u):
+def structure(net, degree, periodic_u, periodic_v=False):
     """Smoothing term and sparsity pattern of a net: they depend on its shape only, and
     faces of one model (and the growth loop) meet the same shapes again. Read-only."""
-    smooth = Smoothing(net, periodic_u, degree)
-    return smooth, Pattern(net, degree, periodic_u, smooth)
+    smooth = Smoothing(net, periodic_u, degree, periodic_v)
+    return smooth, Pattern(net, degree, periodic_u, smooth, periodic_v)
 
 
 def spd_solve(m, rhs, what):

@@ -26,6 +26,7 @@ from ..options import OPTIONS
 from .boundary import (Boundary, MeshEdges, border_cycles, boundary_surface, components,
                        unique_rows)
 from .mesh import SURFACE_CELLS, VOLUME_CELLS, FEMesh
+from .geometry import euler_characteristic, star_centre, torus_frame
 from .primitives import keep_real_junctions, merge_curved_regions
 from ...errors import InputError, MeshcadWarning
 
@@ -299,15 +300,32 @@ def _split_disconnected(labels: np.ndarray, edges: MeshEdges, names: dict) -> np
 
 
 
+def _one_face(triangles, points):
+    """Whether a closed face can stay one B-rep face: a topological sphere that is
+    star-shaped about its centroid (:func:`star_centre`), or a torus met once by the rays
+    from its core circle (:func:`torus_frame`); its angles then parametrize it
+    one-to-one (the fit's "sphere" and "torus" bases)."""
+    euler = euler_characteristic(triangles)
+    if euler == 2:
+        return star_centre(points, triangles)[1] > 0.0
+    if euler == 0:
+        return torus_frame(points, triangles)[1] > 0.0
+    return False
+
+
 def _split_closed(labels: np.ndarray, boundary: Boundary, edges: MeshEdges,
                   names: dict) -> np.ndarray:
-    """Cut every face without a border (a sphere, a torus, a closed freeform) in two by
-    the plane through its centroid across its longest axis: a B-rep face is trimmed by
-    its loops, and a surface with none has no loop to trim by. The two halves of a sphere
-    are disks; of a torus, tubes (two loops each)."""
+    """Cut in two every face without a border that cannot stay one face (a closed
+    freeform that is neither star-shaped nor a torus about a core circle) by the plane
+    through its centroid across its longest axis: a B-rep face is trimmed by its loops,
+    and such a surface has none to trim by. A face that can stay one face
+    (:func:`_one_face`) goes to the B-rep on natural bounds."""
     lo, hi = edges.label_range(labels)
     bordered = np.concatenate([lo[lo != hi], hi[lo != hi], lo[edges.count == 1]])
     closed = np.setdiff1d(np.unique(labels), bordered)
+    closed = np.array([lab for lab in closed  # loop over closed faces (a few)
+                       if not _one_face(boundary.triangles[labels == lab],
+                                        boundary.points)], dtype=np.int64)
     if len(closed) == 0:
         return labels
     corners = boundary.points[boundary.triangles]

@@ -128,14 +128,16 @@ class TriangleMesh:
         return best_d, best_c, best_t, best_b
 
 
-def unwrap_periodic(tri_uv, periodic_u):
-    """Triangle corner parameters (m, 3, 2) with u unwrapped across a periodic seam, so
-    each triangle's corners lie within half a period of its first corner."""
-    if not periodic_u:
+def unwrap_periodic(tri_uv, periodic_u, periodic_v=False):
+    """Triangle corner parameters (m, 3, 2) with u (and v) unwrapped across a periodic
+    seam, so each triangle's corners lie within half a period of its first corner."""
+    if not (periodic_u or periodic_v):
         return tri_uv
     tri_uv = tri_uv.copy()
-    ref = tri_uv[:, :1, 0]
-    tri_uv[:, :, 0] = ref + (np.mod(tri_uv[:, :, 0] - ref + 0.5, 1.0) - 0.5)
+    for axis, flag in ((0, periodic_u), (1, periodic_v)):
+        if flag:
+            ref = tri_uv[:, :1, axis]
+            tri_uv[:, :, axis] = ref + (np.mod(tri_uv[:, :, axis] - ref + 0.5, 1.0) - 0.5)
     return tri_uv
 
 
@@ -144,3 +146,82 @@ def unit_rows(v):
     v = np.asarray(v, dtype=np.float64)
     length = np.linalg.norm(v, axis=-1, keepdims=True)
     return np.divide(v, length, out=np.zeros_like(v), where=length > 0)
+
+
+def star_centre(points, triangles):
+    """The area-weighted centroid of a closed triangulated surface, and how well the
+    surface is star-shaped about it: the least cosine, over the triangles, between a
+    triangle's outward normal and the ray from the centre to its centroid.
+
+    A closed genus-0 surface with that cosine above 0 is met once by every ray from the
+    centre (the radial projection onto a sphere is then a local homeomorphism of degree
+    1, so a bijection): its spherical angles are a one-to-one parametrization.
+
+    Returns
+    -------
+    centre : (3,) float
+    least_cos : float
+        In [-1, 1]; above 0 when star-shaped.
+    """
+    corners = points[triangles]
+    cross = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    area = 0.5 * np.linalg.norm(cross, axis=1)
+    mid = corners.mean(axis=1)
+    centre = area @ mid / max(area.sum(), 1e-300)
+    ray = unit_rows(mid - centre)
+    normal = unit_rows(cross)
+    cos = np.einsum("ij,ij->i", ray, normal)
+    # Normals may run inward (orientation is the caller's): the sign of the majority.
+    sign = 1.0 if np.sum(area * cos) >= 0 else -1.0
+    return centre, float((sign * cos).min()) if len(cos) else -1.0
+
+
+def euler_characteristic(triangles):
+    """V - E + F of a triangulation: 2 for a closed topological sphere, 0 for a torus."""
+    triangles = np.asarray(triangles)
+    if len(triangles) == 0:
+        return 0
+    e = np.sort(np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]],
+                                triangles[:, [2, 0]]]), axis=1).astype(np.int64)
+    n_edges = len(np.unique(e[:, 0] * (int(e.max()) + 1) + e[:, 1]))
+    return len(np.unique(triangles)) - n_edges + len(triangles)
+
+
+def torus_frame(points, triangles):
+    """The core circle of a closed surface shaped like a torus, and how well the surface
+    is met by the rays from it: the least cosine, over the triangles, between a
+    triangle's outward normal and the ray from the nearest core-circle point (in its
+    meridian half-plane) to its centroid.
+
+    The core circle lies in the plane through the area-weighted centroid across the
+    direction of least spread (the axis), at the area-weighted mean distance from the
+    axis. A closed genus-1 surface with the cosine above 0 is transverse to those rays,
+    which fibre space around the circle: its angle about the axis and its angle about
+    the circle then parametrize it one-to-one (as for :func:`star_centre`).
+
+    Returns
+    -------
+    frame : dict
+        ``centre``, ``axis``, ``e1``, ``e2`` (an orthonormal frame, axis last) and
+        ``radius`` (the core circle's).
+    least_cos : float
+    """
+    corners = points[triangles]
+    cross = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    area = 0.5 * np.linalg.norm(cross, axis=1)
+    mid = corners.mean(axis=1)
+    w = area / max(area.sum(), 1e-300)
+    centre = w @ mid
+    d = (mid - centre) * np.sqrt(w)[:, None]
+    _, vec = np.linalg.eigh(d.T @ d)
+    axis, e1 = vec[:, 0], vec[:, 1]
+    q = mid - centre
+    radial = q - np.outer(q @ axis, axis)
+    rho = np.linalg.norm(radial, axis=1)
+    radius = float(w @ rho)
+    frame = {"centre": centre, "axis": axis, "e1": e1, "e2": np.cross(axis, e1),
+             "radius": radius}
+    core = centre + unit_rows(radial) * radius
+    cos = np.einsum("ij,ij->i", unit_rows(mid - core), unit_rows(cross))
+    sign = 1.0 if np.sum(area * cos) >= 0 else -1.0
+    return frame, float((sign * cos).min()) if len(cos) else -1.0
