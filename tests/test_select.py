@@ -98,3 +98,23 @@ def test_walton_points_stay_within_reach_of_their_triangle():
     assert np.linalg.norm(raw[0, 0] - flat) > 2 * WALTON_REACH * longest
     out = walton_points(pts, tri, normals=wild, boundary_tangents="none")
     np.testing.assert_allclose(out[0], flat, atol=1e-12)
+
+
+def test_the_held_out_error_is_the_distance_to_the_surface_not_a_parameter_drift():
+    """Nodes of a plane whose parameters drift along it (as an orthogonal fit leaves
+    them): every net fits the plane, so every held-out node lies on its refit. The error
+    is the node's distance to the surface, zero here for every net; the point at the
+    drifted parameters, which other nets cannot follow, is no measure of the fit."""
+    rng = np.random.default_rng(5)
+    g = np.linspace(0, 1, 12)
+    x, y = np.meshgrid(g, g)
+    true = np.column_stack([x.ravel(), y.ravel()])
+    pts = np.column_stack([10.0 * true, np.zeros(len(true))])
+    uv = np.clip(true + rng.uniform(-0.01, 0.01, true.shape), 0, 1)
+    # Interior nodes, as a face holds out (a border node may lie beyond a refit's edge).
+    inner = np.flatnonzero((true > 0).all(axis=1) & (true < 1).all(axis=1))
+    hold = HoldOut(nodes=inner)
+    splits = folds(hold, len(pts))
+    for net in ((4, 4), (6, 6), (8, 8)):
+        err = held_out_error(pts, uv, None, net, (3, 3), False, 1e-4, [0.0], splits)[0.0]
+        assert err < 1e-9

@@ -109,7 +109,9 @@ def held_out_error(points, uv, weights, net, degree, periodic_u, smoothing, stif
             # with it: a point distance at fixed parameters would count the other net's
             # tangential drift as error, which favours the net the parameters came from.
             s = prob.surface(c)
-            d = s.evaluate(uv[nodes, 0], uv[nodes, 1]) - points[nodes]
+            _, _, foot = s.project(points[nodes], u0=uv[nodes, 0], v0=uv[nodes, 1],
+                                   iterations=HELD_OUT_NEWTON)
+            d = foot - points[nodes]
             sq[mu] += float(np.einsum("ij,ij->", d, d))
         count += len(nodes)
     return {mu: float(np.sqrt(v / max(count, 1))) for mu, v in sq.items()}
