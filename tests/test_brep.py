@@ -369,8 +369,10 @@ def test_the_volume_check_takes_the_fitted_faces_signed_volume_into_account(monk
     assert abs(brep.volume - explained) < 0.2 * VOLUME_SLACK * mesh_vol
     assert abs(brep.volume - explained) < abs(brep.volume - mesh_vol)
     # A solid 2% too large beyond that is caught, and a face blamed.
-    wrong = explained * (1 + 4 * VOLUME_SLACK)
-    monkeypatch.setattr(cad_model, "_remeasure", lambda brep, reference: wrong)
+    # (OCCT's measure of it is off: the sampled surfaces and their Richardson limit are
+    # consulted, and neither explains it.)
+    brep.volume = explained * (1 + 4 * VOLUME_SLACK)
+    monkeypatch.setattr(cad_model, "_remeasure", lambda brep, reference: brep.volume)
     problems = check_model(rec, brep)
     assert problems and "volume" in problems[0] and not brep.valid
     assert len(rec.failed) == 1 and "area" in rec.failed[0].reason

@@ -165,29 +165,36 @@ def check_model(model, brep, chains=None):
         problems.append(f"{brep.shells} bod{'y is' if brep.shells == 1 else 'ies are'} an "
                         "open shell, though the mesh is closed")
     if closed_mesh and brep.solids and not brep.shells:
-        areas, sampled_volume = _sampled(model)
-        brep.volume = _remeasure(brep, sampled_volume)
         mesh_vol = mesh_volume(model.faces)
         # What the fitted faces explain, two ways: facet by facet to first order (it
         # misses the curvature term: 2% on a sphere of 27 nodes), and the volume their
         # surfaces bound sampled over the mesh's (u, v) triangles (off where a base is
-        # singular, as a cylinder's axis through a cap); the nearer one counts.
+        # singular, as a cylinder's axis through a cap); the nearer one counts. The
+        # sampling (and the Gauss rule it picks: _remeasure) only where OCCT's volume
+        # and the first-order one disagree: on a large part it costs seconds.
+        from .brep import GPROP_AGREE
+
         first = mesh_vol + sum(f.deviation.volume_change for f in built if f.deviation)
-        explained = min((first, sampled_volume), key=lambda v: abs(brep.volume - v))
-        if abs(brep.volume - explained) > VOLUME_SLACK * abs(mesh_vol):
-            # The sampled volume is off by its own chords, second order in the lattice
-            # step (a coarse sphere's facets are large): before blaming, extrapolate it
-            # from a lattice twice as fine (Richardson, error h^2).
-            finer = _sampled(model, samples=8, distances=False)[1]
-            rich = finer + (finer - sampled_volume) / 3.0
-            explained = min((first, rich), key=lambda v: abs(brep.volume - v))
+        explained = first
+        areas = None
+        if abs(brep.volume - first) > GPROP_AGREE * abs(first):
+            areas, sampled_volume = _sampled(model)
+            brep.volume = _remeasure(brep, sampled_volume)
+            explained = min((first, sampled_volume), key=lambda v: abs(brep.volume - v))
+            if abs(brep.volume - explained) > VOLUME_SLACK * abs(mesh_vol):
+                # The sampled volume is off by its own chords, second order in the
+                # lattice step (a coarse sphere's facets are large): before blaming,
+                # extrapolate it from a lattice twice as fine (Richardson, error h^2).
+                finer = _sampled(model, samples=8)[1]
+                rich = finer + (finer - sampled_volume) / 3.0
+                explained = min((first, rich), key=lambda v: abs(brep.volume - v))
         if abs(brep.volume - explained) > VOLUME_SLACK * abs(mesh_vol):
             problems.append(
                 f"the solids' volume {brep.volume:.6g} differs from the mesh's {mesh_vol:.6g} "
                 f"by {100 * (brep.volume - mesh_vol) / mesh_vol:+.2f}%, beyond what the "
                 f"fitted faces explain ({100 * (explained - mesh_vol) / mesh_vol:+.2f}%) and "
                 f"{100 * VOLUME_SLACK:g}%")
-            worst = _worst_area(built, brep, areas)
+            worst = _worst_area(built, brep, areas if areas is not None else _sampled(model)[0])
             if worst is not None:
                 f, a_brep, a_mesh = worst
                 _blame(f, f"B-rep check: the trimmed face's area {a_brep:.6g} is not its "
@@ -251,11 +258,12 @@ def _mesh_area(fr):
                                       axis=1).sum())
 
 
-def _sampled(model, samples=4, distances=True):
+def _sampled(model, samples=4):
     """Per face id the area of its surface sampled over its mesh's (u, v) triangles, and
     the volume they bound: the references OCCT's measures are checked against
-    (:data:`~meshcad_vtk.cad.brep.GPROP_EPS`)."""
-    pts, tris, data = model.sampled(samples=samples, distances=distances)
+    (:data:`~meshcad_vtk.cad.brep.GPROP_EPS`). No distances (the closest-point search
+    was 10 of the 15 s the B-rep took on a part of 100k triangles)."""
+    pts, tris, data = model.sampled(samples=samples, distances=False)
     a, b, c = pts[tris[:, 0]], pts[tris[:, 1]], pts[tris[:, 2]]
     centre = pts.mean(axis=0) if len(pts) else np.zeros(3)
     volume = float(np.einsum("ij,ij->i", a - centre, np.cross(b - centre, c - centre)).sum()) / 6
