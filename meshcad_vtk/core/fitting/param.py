@@ -749,6 +749,20 @@ def pole_point(points, centre, direction, near):
     return centre + float(coef[0]) * a
 
 
+def _check_closed(triangles, n, euler, base):
+    """Raise ParametrizationError unless the triangles are a closed surface (no border)
+    of Euler characteristic ``euler`` (2 a sphere, 0 a torus)."""
+    from ..topology.geometry import euler_characteristic
+
+    if triangles is None or len(triangles) == 0:
+        raise ParametrizationError(f"the {base} base needs the face's triangles")
+    if _border_loops(triangles, n):
+        raise ParametrizationError("face has a border: not a closed surface")
+    got = euler_characteristic(triangles)
+    if got != euler:
+        raise ParametrizationError(f"closed face of Euler characteristic {got}: not a {base}")
+
+
 def sphere_uv(points, info):
     """(u, v) of points on the spherical angles of a sphere base's ``info``."""
     from ..topology.geometry import unit_rows
@@ -768,15 +782,9 @@ def sphere_parametrization(points, triangles):
     of the points whose spread stands furthest from the other two (the long axis of a
     prolate body, the short one of an oblate), so the poles sit where the shape is round
     about them."""
-    from ..topology.geometry import euler_characteristic, star_centre
+    from ..topology.geometry import star_centre
 
-    if triangles is None or len(triangles) == 0:
-        raise ParametrizationError("the sphere base needs the face's triangles")
-    if _border_loops(triangles, len(points)):
-        raise ParametrizationError("face has a border: not a closed surface")
-    euler = euler_characteristic(triangles)
-    if euler != 2:
-        raise ParametrizationError(f"closed face of Euler characteristic {euler}: not a sphere")
+    _check_closed(triangles, len(points), 2, "sphere")
     centre, least = star_centre(points, triangles)
     if not least > 0.0:
         raise ParametrizationError(
@@ -819,15 +827,9 @@ def torus_parametrization(points, triangles):
     """The angles of a closed genus-1 face about its axis (u) and about its core circle
     (v), both periodic: one-to-one when every ray from the core circle meets the face
     once (:func:`~meshcad_vtk.core.topology.geometry.torus_frame`)."""
-    from ..topology.geometry import euler_characteristic, torus_frame
+    from ..topology.geometry import torus_frame
 
-    if triangles is None or len(triangles) == 0:
-        raise ParametrizationError("the torus base needs the face's triangles")
-    if _border_loops(triangles, len(points)):
-        raise ParametrizationError("face has a border: not a closed surface")
-    euler = euler_characteristic(triangles)
-    if euler != 0:
-        raise ParametrizationError(f"closed face of Euler characteristic {euler}: not a torus")
+    _check_closed(triangles, len(points), 0, "torus")
     frame, least = torus_frame(points, triangles)
     if not least > 0.0:
         raise ParametrizationError(
