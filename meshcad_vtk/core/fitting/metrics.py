@@ -203,7 +203,8 @@ def deviation(surface, points, triangles, *, uv=None, samples=3, diagonal=None):
     # Mesh -> surface: quadrature on the mesh triangles, plus the vertices for the max.
     q = np.einsum("rk,mkc->mrc", rule, corners).reshape(-1, 3)
     tuv = unwrap_periodic(uv[triangles], periodic_u, periodic_v)
-    pole = np.repeat(pole_triangles(tuv, periodic_u), len(rule))
+    around = pole_triangles(tuv, periodic_u)
+    pole = np.repeat(around, len(rule))
     q_uv = np.einsum("rk,mkc->mrc", rule, tuv).reshape(-1, 2)
     foot = np.empty_like(q)
     _, _, foot[~pole] = surface.project(q[~pole], u0=q_uv[~pole, 0], v0=q_uv[~pole, 1],
@@ -227,7 +228,7 @@ def deviation(surface, points, triangles, *, uv=None, samples=3, diagonal=None):
 
     # Surface -> mesh: the trimmed surface sampled over the mesh's image in (u, v),
     # weighted by the surface's own area element |Su x Sv| du dv.
-    keep = ~pole_triangles(tuv, periodic_u)
+    keep = ~around
     s_uv = np.einsum("rk,mkc->mrc", rule, tuv[keep]).reshape(-1, 2)
     s_pts, su, sv = surface.derivatives(s_uv[:, 0], s_uv[:, 1], order=1)
     t = tuv[keep]

@@ -185,11 +185,9 @@ def orthogonal(surf, points, uv, newton=4, prob=None, first=None):
     fixed = None if prob is None else prob.fixed
     if fixed is not None:
         # Back to their given parameters, with the surface and basis there.
-        u[fixed], v[fixed] = surf._fold(uv[fixed, 0], 0), surf._fold(uv[fixed, 1], 1)
-        fb = surf._basis(u[fixed], v[fixed], 1)
+        u[fixed], v[fixed], fb, (s, dsu, dsv) = surf.basis_at(uv[fixed, 0], uv[fixed, 1])
         for whole, part in zip(basis, fb):
             whole[..., fixed] = part
-        s, dsu, dsv = surf._combine(*fb, 1)
         foot[fixed], su[fixed], sv[fixed] = s, dsu, dsv
     d = np.linalg.norm(points - foot, axis=1)
     uv = np.column_stack([u, v])

@@ -291,6 +291,15 @@ class BSplineSurface:
                                          tol=tol, keep=True)
         return u, v, basis, [d.T for d in ders]
 
+    def basis_at(self, u, v):
+        """What :meth:`foot_points` hands back, at given parameters: ``(u, v, basis,
+        [S, Su, Sv])`` with the parameters folded into the domain, the 1-D basis of
+        :meth:`_basis` (values and first derivatives) and (q, 3) derivatives."""
+        u = self._fold(np.asarray(u, dtype=float).ravel(), 0)
+        v = self._fold(np.asarray(v, dtype=float).ravel(), 1)
+        basis = self._basis(u, v, 1)
+        return u, v, basis, self._combine(*basis, 1)
+
     def evaluate(self, u, v):
         """Points ``S(u, v)``: (q, 3). Parameters outside the domain are clamped (wrapped
         where periodic)."""
