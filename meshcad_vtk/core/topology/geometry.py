@@ -79,6 +79,7 @@ class TriangleMesh:
         # Largest distance from a centroid to its corners bounds the candidate search.
         self._radius = np.linalg.norm(corners - self._centroids[:, None], axis=2).max(1)
         self._tree = cKDTree(self._centroids)
+        self._corners = [np.ascontiguousarray(corners[:, i]) for i in range(3)]
 
     def closest(self, query, *, k=None):
         """Closest points on the mesh.
@@ -87,8 +88,10 @@ class TriangleMesh:
         ----------
         query : (q, 3) float
         k : int, optional
-            Candidate triangles per query (default 12). Queries whose nearest candidate is
-            farther than the search radius allows are searched again with more.
+            Candidate triangles per query (default 4). Queries whose nearest candidate is
+            farther than the search radius allows are searched again with four times more,
+            so the answer is exact whatever ``k``; 4 is the fastest on meshes of 10^4 to
+            10^5 triangles (12 took twice as long, 3 longer: more queries searched again).
 
         Returns
         -------
@@ -99,7 +102,7 @@ class TriangleMesh:
         """
         query = np.asarray(query, dtype=float)
         m = len(self.triangles)
-        k = min(k or 12, m)
+        k = min(k or 4, m)
         best_d = np.full(len(query), np.inf)
         best_c = np.zeros((len(query), 3))
         best_t = np.zeros(len(query), dtype=np.int64)
@@ -109,12 +112,12 @@ class TriangleMesh:
             dc, idx = self._tree.query(query[todo], k=k)
             dc = dc.reshape(len(todo), -1)
             idx = idx.reshape(len(todo), -1)
+            q = query[todo]
             for j in range(idx.shape[1]):
                 t = idx[:, j]
-                tri = self.triangles[t]
-                cl, ba = closest_point_on_triangles(
-                    query[todo], self.points[tri[:, 0]], self.points[tri[:, 1]], self.points[tri[:, 2]])
-                d = np.linalg.norm(cl - query[todo], axis=1)
+                a, b, c = (x[t] for x in self._corners)
+                cl, ba = closest_point_on_triangles(q, a, b, c)
+                d = np.linalg.norm(cl - q, axis=1)
                 better = d < best_d[todo]
                 sel = todo[better]
                 best_d[sel], best_c[sel], best_t[sel], best_b[sel] = d[better], cl[better], t[better], ba[better]
