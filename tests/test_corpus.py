@@ -212,3 +212,22 @@ def test_ci_floors_fail_a_target_that_passes_fewer_runs():
     low = below_floors(summary, {"tagged": 10, "seg": 1})
     # A target that no run reached counts as 0 passes.
     assert low == ["seg: 0 runs pass, the floor is 1", "tagged: 9 runs pass, the floor is 10"]
+
+
+def test_faces_of_one_surface_count_once(tmp_path):
+    """A slot's end disk is cut at its circle's seam: 11 CAD faces, 10 surfaces (no mesh
+    shows the seam); a cone frustum's faces are all distinct surfaces."""
+    from bench.corpus.score import cad_surfaces
+
+    slot = _make(tmp_path, "slot", fraction=0.0)
+    case = json.loads((slot / "case.json").read_text())
+    assert case["cad_faces"] == 11
+    assert cad_surfaces(slot / "cad.step") == 10
+    cone = _make(tmp_path, "cone", index=1, fraction=0.0)
+    assert cad_surfaces(cone / "cad.step") == json.loads((cone / "case.json").read_text())["cad_faces"]
+    # The untagged face-count target takes the surfaces; the tagged input keeps the faces.
+    run = dict(exit=0, report=dict(valid=True, faces_failed=0),
+               score=dict(faces=10, cad_surfaces=10, segmentation=1.0))
+    from bench.corpus.targets import _face_count
+    assert _face_count(case, "vtu", run)[0]
+    assert not _face_count(case, "vtu", dict(run, score=dict(run["score"], faces=11)))[0]

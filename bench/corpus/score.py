@@ -27,7 +27,7 @@ from meshcad_vtk.core.topology.geometry import TriangleMesh, closest_point_on_tr
 from .truth import divergence_volume, read_truth
 
 __all__ = ["Truth", "sample_triangles", "two_sided", "fe_boundary", "fe_volume",
-           "mesh_figures", "step_figures", "score_step"]
+           "mesh_figures", "step_figures", "score_step", "cad_surfaces"]
 
 
 def _areas(points, triangles):
@@ -314,6 +314,84 @@ def _shapes(shape, kind):
     return [m.FindKey(i) for i in range(1, m.Extent() + 1)]
 
 
+def _face_samples(face, n=7):
+    """Points of a face's surface inside its trim, on an n x n grid of its (u, v) box."""
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepTools import BRepTools
+    from OCP.BRepTopAdaptor import BRepTopAdaptor_FClass2d
+    from OCP.TopAbs import TopAbs_IN
+    from OCP.gp import gp_Pnt2d
+
+    u0, u1, v0, v1 = BRepTools.UVBounds_s(face)
+    surf = BRep_Tool.Surface_s(face)
+    inside = BRepTopAdaptor_FClass2d(face, 1e-9)
+    out = []
+    for a in np.linspace(0.05, 0.95, n):
+        for b in np.linspace(0.05, 0.95, n):
+            uv = gp_Pnt2d(u0 + a * (u1 - u0), v0 + b * (v1 - v0))
+            if inside.Perform(uv) == TopAbs_IN:
+                out.append(surf.Value(uv.X(), uv.Y()))
+    return out
+
+
+def cad_surfaces(step_path, *, rel=1e-9):
+    """How many distinct surfaces the CAD's faces make: faces count as one where two
+    neighbours (sharing an edge) lie each on the other's surface, to ``rel`` of the
+    part's size.
+
+    A CAD kernel splits one surface into several faces for its own reasons: OCC cuts a
+    slot's end disk at the circle's seam, so one half-cylinder is two quarter faces, the
+    same surface on either side of an edge that has no geometric trace. Nothing in a
+    mesh can show such an edge, so an untagged reconstruction is judged against this
+    count (``ShapeUpgrade_UnifySameDomain`` does not merge them: the two quarters are
+    extrusions of two different arc curves).
+    """
+    from OCP.BRep import BRep_Tool
+    from OCP.Bnd import Bnd_Box
+    from OCP.BRepBndLib import BRepBndLib
+    from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
+    from OCP.STEPControl import STEPControl_Reader
+    from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE
+    from OCP.TopExp import TopExp
+    from OCP.TopoDS import TopoDS
+    from OCP.TopTools import TopTools_IndexedDataMapOfShapeListOfShape, TopTools_IndexedMapOfShape
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    reader = STEPControl_Reader()
+    reader.ReadFile(str(step_path))
+    reader.TransferRoots()
+    shape = reader.OneShape()
+    box = Bnd_Box()
+    BRepBndLib.Add_s(shape, box)
+    size = box.SquareExtent() ** 0.5
+    fmap = TopTools_IndexedMapOfShape()
+    TopExp.MapShapes_s(shape, TopAbs_FACE, fmap)
+    faces = [TopoDS.Face_s(fmap.FindKey(i)) for i in range(1, fmap.Extent() + 1)]
+    emap = TopTools_IndexedDataMapOfShapeListOfShape()
+    TopExp.MapShapesAndAncestors_s(shape, TopAbs_EDGE, TopAbs_FACE, emap)
+    pairs = set()
+    for i in range(1, emap.Extent() + 1):
+        owners = sorted({fmap.FindIndex(f) - 1 for f in emap.FindFromIndex(i)})
+        if len(owners) == 2:
+            pairs.add(tuple(owners))
+
+    def on(x, y):
+        surf = BRep_Tool.Surface_s(faces[y])
+        for q in _face_samples(faces[x]):
+            proj = GeomAPI_ProjectPointOnSurf(q, surf)
+            if not proj.NbPoints() or proj.LowerDistance() > rel * size:
+                return False
+        return True
+
+    same = [(a, b) for a, b in sorted(pairs) if on(a, b) and on(b, a)]
+    if not same:
+        return len(faces)
+    a, b = np.array(same).T
+    graph = coo_matrix((np.ones(len(a)), (a, b)), shape=(len(faces), len(faces)))
+    return int(connected_components(graph, directed=False)[0])
+
+
 def _volume(solid, diagonal):
     """Volume and centre of mass of a solid: the median of OCCT's fixed and adaptive Gauss
     rules and its triangulation at 1e-4 of the diagonal. Each has failed alone (the fixed
@@ -501,11 +579,15 @@ def score_step(case_dir, step_path, *, report=None, truth=None):
     Returns
     -------
     dict
-        :func:`step_figures`, plus ``report`` (the model block) and ``mesh`` (the FE
-        mesh's figures from case.json).
+        :func:`step_figures`, plus ``report`` (the model block), ``mesh`` (the FE
+        mesh's figures from case.json) and ``cad_surfaces`` (:func:`cad_surfaces` of the
+        case's cad.step, when it has one).
     """
     truth = truth or Truth(case_dir)
     out = step_figures(truth, step_path)
+    cad = Path(case_dir) / "cad.step"
+    if cad.exists():
+        out["cad_surfaces"] = cad_surfaces(cad)
     if report and Path(report).exists():
         out["report"] = json.loads(Path(report).read_text()).get("model")
     out["mesh"] = truth.case.get("mesh")

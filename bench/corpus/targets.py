@@ -141,9 +141,11 @@ def _bracket_volume(case, kind, run):
 
 
 def _face_count(case, kind, run):
-    n = run["score"]["faces"]
-    return (n == case["cad_faces"], f"{n} faces, CAD {case['cad_faces']}",
-            abs(n - case["cad_faces"]) / case["cad_faces"])
+    # Untagged: against the CAD's distinct surfaces (score.cad_surfaces), since a face
+    # the kernel split off the same surface leaves no trace in the mesh.
+    n, want = run["score"]["faces"], run["score"].get("cad_surfaces") or case["cad_faces"]
+    extra = "" if want == case["cad_faces"] else f" ({case['cad_faces']} faces)"
+    return (n == want, f"{n} faces, CAD {want} surfaces{extra}", abs(n - want) / want)
 
 
 def _segmentation(case, kind, run):
@@ -174,8 +176,8 @@ TARGETS = [
            _absolute(2e-4, 2e-3, 1e-4)),
     Target("brackets", 1.0, "brackets: volume within 1 % of the mesh's",
            lambda c, k: c["family"] in BRACKETS, _bracket_volume),
-    Target("faces", 0.9, "untagged: the CAD's face count", lambda c, k: k not in TAGGED,
-           _face_count),
+    Target("faces", 0.9, "untagged: the CAD's face count (faces of one surface count once)",
+           lambda c, k: k not in TAGGED, _face_count),
     Target("seg", 0.9, "untagged: segmentation match >= 0.95",
            lambda c, k: k not in TAGGED and k in ANALYTIC, _segmentation),
     Target("unsplit", 1.0, "untagged: a single smooth freeform face is never split",
