@@ -118,3 +118,28 @@ def test_the_held_out_error_is_the_distance_to_the_surface_not_a_parameter_drift
     for net in ((4, 4), (6, 6), (8, 8)):
         err = held_out_error(pts, uv, None, net, (3, 3), False, 1e-4, [0.0], splits)[0.0]
         assert err < 1e-9
+
+
+def test_a_near_exact_mesh_is_fitted_nearer_than_its_facets():
+    """A dense, smooth shell: the automatic tolerance (1e-4 of the diagonal) is met by a
+    fit no nearer the nodes than the facets are to the surface; the fit is then grown once
+    more, to CHORD_SHARE of the facets' error, and keeps the tolerance it reports."""
+    from meshcad_vtk.core.model import CHORD_SHARE, FitOptions, fit_face
+    from meshcad_vtk.core.topology.faces import faces_from_mesh
+    from meshcad_vtk.core.topology.mesh import FEMesh
+
+    n = 120
+    x, y = np.meshgrid(np.linspace(0, 100, n), np.linspace(0, 100, n), indexing="ij")
+    z = np.sin(x / 8) * np.cos(y / 10.4)
+    pts = np.column_stack([x.ravel(), y.ravel(), z.ravel()])
+    a = (np.arange(n - 1)[:, None] * n + np.arange(n - 1)[None, :]).ravel()
+    tri = np.vstack([np.column_stack([a, a + n, a + n + 1]), np.column_stack([a, a + n + 1, a + 1])])
+    (face,) = faces_from_mesh(FEMesh(points=pts, cells={"triangle": tri}), curvature_split=False)
+    auto = fit_face(face, FitOptions())
+    tol = auto.surface.fit_report.tolerance
+    plain = fit_face(face, FitOptions(tolerance=tol))  # an explicit tolerance: no rule
+    assert plain.deviation.fit_mrms > CHORD_SHARE * plain.deviation.mrms
+    assert auto.deviation.fit_mrms < 0.5 * plain.deviation.fit_mrms
+    assert auto.deviation.fit_mrms <= 1.5 * CHORD_SHARE * auto.deviation.mrms
+    assert any("tightened" in h for h in auto.surface.fit_report.history)
+    assert auto.status == "ok" and auto.surface.fit_report.tolerance == tol

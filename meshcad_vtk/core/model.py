@@ -220,6 +220,14 @@ DEVIATION_SPLIT = 3
 DENSE_FACE = 4000
 #: Weight of the edge-curve samples in a face's fit, against 1 for mesh and inserted points.
 EDGE_WEIGHT = 100.0
+#: Largest RMS distance of a face's nodes to its surface, as a share of the facets' RMS
+#: distance to it (the mesh's chordal error), before the automatic tolerance is tightened:
+#: half of the corpus target (MRMS at most 0.5x the mesh's), because the surface strays
+#: farther between the nodes than at them.
+CHORD_SHARE = 0.25
+#: The tightest tolerance that rule asks for, as a share of the automatic one (1e-6 of the
+#: face's diagonal): below it mesh and surface are both exact for any CAD use.
+TIGHTEST = 0.01
 #: OCCT precision, relative to the model's bounding-box diagonal.
 PRECISION = 1e-7
 
@@ -309,14 +317,39 @@ def fit_face(face, options, *, constraints=None, bases=None, extension=None, tan
         if constraints is not None and len(constraints):
             weights = np.concatenate([np.ones(len(pts)), np.full(len(constraints), EDGE_WEIGHT)])
             pts = np.concatenate([pts, constraints])
-        surf = fit_surface(pts, degree=options.degree, control_points=options.control_points,
-                           tolerance=options.tolerance, triangles=tri, weights=weights,
-                           smoothing=options.smoothing, bases=bases,
-                           holdout=None if loop else _holdout(work, options))
+        holdout = None if loop else _holdout(work, options)
+
+        def fit(tolerance):
+            surf = fit_surface(pts, degree=options.degree, control_points=options.control_points,
+                               tolerance=tolerance, triangles=tri, weights=weights,
+                               smoothing=options.smoothing, bases=bases, holdout=holdout)
+            uv = None if loop else surf.fit_report.uv[: len(face.points)]
+            split = DEVIATION_SPLIT if len(face.triangles) <= DENSE_FACE else DEVIATION_SPLIT - 1
+            return surf, deviation(surf, face.points, face.triangles, uv=uv, samples=split)
+
+        surf, dev = fit(options.tolerance)
         rep = surf.fit_report
-        uv = None if loop else rep.uv[: len(face.points)]
-        split = DEVIATION_SPLIT if len(face.triangles) <= DENSE_FACE else DEVIATION_SPLIT - 1
-        fr.deviation = deviation(surf, face.points, face.triangles, uv=uv, samples=split)
+        if (options.tolerance is None and options.control_points is None and rep.tolerance_met
+                and dev.fit_mrms > CHORD_SHARE * dev.mrms >= TIGHTEST * rep.tolerance
+                and rep.max_dist > TIGHTEST * rep.tolerance):
+            # Met the automatic tolerance, but not nearer the part than the mesh by much
+            # (a mesh already near exact: quadratic, or flat faces): grow once more, to the
+            # max distance scaled by the shortfall. The held-out choice of the net still
+            # guards against fitting noise; the figures and the status keep the old one.
+            tight = min(rep.max_dist, rep.tolerance) * CHORD_SHARE * dev.mrms / dev.fit_mrms
+            surf2, dev2 = fit(tight)
+            # Taken when nearer the nodes, and the facets' farthest point moved no more than
+            # the old fit's error at the nodes (a surface that swings between them would).
+            if (dev2.fit_mrms < dev.fit_mrms
+                    and dev2.max_dist <= dev.max_dist + dev.fit_max_dist):
+                rep2 = surf2.fit_report
+                rep2.history.append({"tightened": {"tolerance": tight, "from": rep.tolerance,
+                                                   "fit_mrms": [dev.fit_mrms, dev2.fit_mrms]}})
+                rep2.tolerance = rep.tolerance
+                rep2.tolerance_met = bool(rep2.max_dist <= rep.tolerance)
+                rep2.status = "ok" if rep2.tolerance_met else rep2.status
+                surf, dev, rep = surf2, dev2, rep2
+        fr.deviation = dev
         fr.surface = surf
         fr.status, fr.reason = _status(rep, fr.deviation)
     except (MeshcadError, ValueError, RuntimeError, IndexError, np.linalg.LinAlgError) as exc:
