@@ -333,7 +333,7 @@ def fit_face(face, options, *, constraints=None, bases=None, extension=None, tan
                 and dev.fit_mrms > CHORD_SHARE * dev.mrms >= TIGHTEST * rep.tolerance
                 and rep.max_dist > TIGHTEST * rep.tolerance):
             # Met the automatic tolerance, but not nearer the part than the mesh by much
-            # (a mesh already near exact: quadratic, or flat faces): grow once more, to the
+            # (a mesh already near exact: quadratic, or dense): grow once more, to the
             # max distance scaled by the shortfall. The held-out choice of the net still
             # guards against fitting noise; the figures and the status keep the old one.
             tight = min(rep.max_dist, rep.tolerance) * CHORD_SHARE * dev.mrms / dev.fit_mrms

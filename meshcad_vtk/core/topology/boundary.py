@@ -208,20 +208,24 @@ def _row_key(rows: np.ndarray) -> np.ndarray:
     of 2.6 million facets took 2.1 s, this 0.5 s.
     """
     cols = rows.astype(np.int64) - rows.min(axis=0).astype(np.int64)
-    width = lambda x: max(int(x.max()), 1).bit_length()  # noqa: E731
     key = cols[:, 0].copy()
-    used = width(key)
+    used = _bits(key)
     for j in range(1, cols.shape[1]):
-        bits = width(cols[:, j])
+        bits = _bits(cols[:, j])
         if used + bits > 63:
             key = _dense_rank(key)
-            used = width(key)
+            used = _bits(key)
         if used + bits > 63:
             raise MeshTopologyError(f"unique_rows: a column spans 2^{bits} values; "
                                     "node and cell indices must fit in 62 bits.")
         key = (key << bits) | cols[:, j]
         used += bits
     return key
+
+
+def _bits(values: np.ndarray) -> int:
+    """Bits that hold the largest of some non-negative integers (at least 1)."""
+    return max(int(values.max()), 1).bit_length()
 
 
 def _dense_rank(key: np.ndarray) -> np.ndarray:
