@@ -128,12 +128,12 @@ def test_a_near_exact_mesh_is_fitted_nearer_than_its_facets():
     from meshcad_vtk.core.topology.faces import faces_from_mesh
     from meshcad_vtk.core.topology.mesh import FEMesh
 
-    n = 120
-    x, y = np.meshgrid(np.linspace(0, 100, n), np.linspace(0, 100, n), indexing="ij")
-    z = np.sin(x / 8) * np.cos(y / 10.4)
-    pts = np.column_stack([x.ravel(), y.ravel(), z.ravel()])
-    a = (np.arange(n - 1)[:, None] * n + np.arange(n - 1)[None, :]).ravel()
-    tri = np.vstack([np.column_stack([a, a + n, a + n + 1]), np.column_stack([a, a + n + 1, a + 1])])
+    from helpers import grid
+
+    def bumps(x, y):
+        return np.column_stack([x, y, np.sin(x / 8) * np.cos(y / 10.4)]), None
+
+    pts, tri, _ = grid(119, 119, (0.0, 100.0, 0.0, 100.0), bumps)
     (face,) = faces_from_mesh(FEMesh(points=pts, cells={"triangle": tri}), curvature_split=False)
     auto = fit_face(face, FitOptions())
     tol = auto.surface.fit_report.tolerance

@@ -41,7 +41,7 @@ def closest_point_on_triangles(p, a, b, c):
         den = np.where(np.abs(den) > 0, den, 1.0)
         v_in, w_in = vb / den, vc / den
         # The Voronoi regions in Ericson's order (the first that holds wins): vertex a, b,
-        # c, edge ab, ac, bc, else the inside; np.select, not masked writes (2x faster).
+        # c, edge ab, ac, bc, else the inside; np.select, not masked writes (15 % faster).
         regions = [(d1 <= 0) & (d2 <= 0), (d3 >= 0) & (d4 <= d3), (d6 >= 0) & (d5 <= d6),
                    (vc <= 0) & (d1 >= 0) & (d3 <= 0), (vb <= 0) & (d2 >= 0) & (d6 <= 0),
                    (va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0)]
