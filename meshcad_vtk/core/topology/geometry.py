@@ -80,10 +80,12 @@ class TriangleMesh:
         ----------
         query : (q, 3) float
         k : int, optional
-            Candidate triangles per query (default 4). Queries whose nearest candidate is
-            farther than the search radius allows are searched again with four times more,
-            so the answer is exact whatever ``k``; 4 is the fastest on meshes of 10^4 to
-            10^5 triangles (12 took twice as long, 3 longer: more queries searched again).
+            Candidate triangles per query (default 16), nearest centroids first. A
+            candidate is tried only where it can beat the best so far (its centroid's
+            distance minus its own radius is below it), so most queries try 2 to 4 of
+            them. Queries the k candidates cannot settle (the k-th centroid is nearer
+            than the best plus the largest radius) are searched again with four times
+            more, so the answer is exact whatever ``k``.
 
         Returns
         -------
@@ -94,7 +96,7 @@ class TriangleMesh:
         """
         query = np.asarray(query, dtype=float)
         m = len(self.triangles)
-        k = min(k or 4, m)
+        k = min(k or 16, m)
         best_d = np.full(len(query), np.inf)
         best_c = np.zeros((len(query), 3))
         best_t = np.zeros(len(query), dtype=np.int64)
@@ -104,14 +106,17 @@ class TriangleMesh:
             dc, idx = self._tree.query(query[todo], k=k)
             dc = dc.reshape(len(todo), -1)
             idx = idx.reshape(len(todo), -1)
-            q = query[todo]
-            for j in range(idx.shape[1]):
-                t = idx[:, j]
+            for j in range(idx.shape[1]):  # loop over candidate ranks (k of them)
+                live = np.flatnonzero(dc[:, j] - self._radius[idx[:, j]] < best_d[todo])
+                if not len(live):
+                    continue
+                t = idx[live, j]
+                q = query[todo[live]]
                 a, b, c = (x[t] for x in self._corners)
                 cl, ba = closest_point_on_triangles(q, a, b, c)
                 d = np.linalg.norm(cl - q, axis=1)
-                better = d < best_d[todo]
-                sel = todo[better]
+                better = d < best_d[todo[live]]
+                sel = todo[live[better]]
                 best_d[sel], best_c[sel], best_t[sel], best_b[sel] = d[better], cl[better], t[better], ba[better]
             if k >= m:
                 break
