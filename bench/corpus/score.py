@@ -74,10 +74,15 @@ def _split_template(n):
     return np.concatenate([1 - ij.sum(-1, keepdims=True), ij], axis=-1)
 
 
-def even_out(points, triangles, cap):
+def even_out(points, triangles, cap, params=None):
     """Split every triangle larger than ``cap`` (centroid-to-corner radius) uniformly,
     so that closest-point queries need few candidates. The union of the flat pieces is
     the same surface, so distances do not change.
+
+    Parameters
+    ----------
+    params : (n, k) float, optional
+        Per-point values (a face's (u, v)) interpolated to the new points as they are.
 
     Returns
     -------
@@ -85,12 +90,15 @@ def even_out(points, triangles, cap):
     triangles : (t, 3) int
     parent : (t,) int
         The input triangle each output triangle lies in.
+    params : (p, k) float
+        Only with ``params``.
     """
     c = points[triangles]
     radius = np.linalg.norm(c - c.mean(1, keepdims=True), axis=2).max(1)
     n = np.maximum(1, np.ceil(radius / cap)).astype(int)
     keep = n == 1
     pts, tris, parent = [points], [triangles[keep]], [np.flatnonzero(keep)]
+    extra = [] if params is None else [params]
     off = len(points)
     for k in np.unique(n[~keep]):
         sel = np.flatnonzero(n == k)
@@ -99,8 +107,12 @@ def even_out(points, triangles, cap):
         pts.append(sub)
         tris.append(off + np.arange(len(sub)).reshape(-1, 3))
         parent.append(np.repeat(sel, len(bary)))
+        if params is not None:
+            pc = params[triangles[sel]]
+            extra.append(np.einsum("qvj,mjk->mqvk", bary, pc).reshape(-1, pc.shape[-1]))
         off += len(sub)
-    return np.concatenate(pts), np.concatenate(tris), np.concatenate(parent)
+    out = np.concatenate(pts), np.concatenate(tris), np.concatenate(parent)
+    return out if params is None else out + (np.concatenate(extra),)
 
 
 class Closest(TriangleMesh):
@@ -436,37 +448,70 @@ def _face_bbox_diagonal(face):
 
 
 def _triangulate(faces, diagonal, *, fine=1e-5, cap=60000):
-    """Fine BRepMesh triangulation of every face: (points, triangles, face index, the
-    largest deflection used).
+    """Fine BRepMesh triangulation of every face: (points, triangles, face index per
+    triangle, the largest deflection used, (u, v) per point).
 
     Deflection ``fine`` x the part's diagonal (finer on small faces), unless the face
     would then get more than ``cap`` triangles (a wavy failed fit can take minutes and
     millions of triangles): a coarse pass at 1e-3 tells, since the count grows as
-    1 / deflection on curved surfaces.
+    1 / deflection on curved surfaces. A face that already carries a finer
+    triangulation keeps it (BRepMesh does not coarsen), so the deflection is an upper
+    bound.
     """
     from meshcad_vtk.cad.step import triangulate_face
 
-    pts, tris, owner, off, worst = [], [], [], 0, 0.0
+    pts, tris, owner, uvs, off, worst = [], [], [], [], 0, 0.0
     for k, (_, face) in enumerate(faces):
         size = max(_face_bbox_diagonal(face), 1e-9)
         coarse = min(1e-3 * diagonal, 1e-2 * size)
         defl = min(fine * diagonal, 1e-3 * size)
         try:
-            p, t = triangulate_face(face, deflection=coarse)
+            p, t, uv = triangulate_face(face, deflection=coarse, uv=True)
             defl = min(max(defl, coarse * len(t) / cap), coarse)
             if defl < coarse:
-                p, t = triangulate_face(face, deflection=defl)
+                p, t, uv = triangulate_face(face, deflection=defl, uv=True)
         except Exception:  # a face BRepMesh cannot mesh contributes no samples
             continue
         worst = max(worst, defl)
         pts.append(p)
         tris.append(t + off)
         owner.append(np.full(len(t), k))
+        uvs.append(uv)
         off += len(p)
     if not pts:
         return (np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), np.zeros(0, dtype=np.int64),
-                worst)
-    return np.concatenate(pts), np.concatenate(tris), np.concatenate(owner), worst
+                worst, np.zeros((0, 2)))
+    return (np.concatenate(pts), np.concatenate(tris), np.concatenate(owner), worst,
+            np.concatenate(uvs))
+
+
+def on_surfaces(faces, points, triangles, owner, uv, cap):
+    """``even_out``, with every new point put on its face's surface at its interpolated
+    (u, v): the split pieces' corners then lie on the output surface as BRepMesh's own
+    nodes do, so neither the samples nor the surface they span carry the
+    triangulation's chordal error (on long BRepMesh strips across a curved B-spline face
+    it reaches several times the deflection asked for).
+
+    Returns
+    -------
+    points, triangles, parent
+        As :func:`even_out`.
+    """
+    from OCP.BRepAdaptor import BRepAdaptor_Surface
+
+    spts, stris, parent, suv = even_out(points, triangles, cap, params=uv)
+    new = np.arange(len(points), len(spts))
+    if not len(new):
+        return spts, stris, parent
+    # Each new point's face: that of a split triangle it is a corner of.
+    face_of = np.empty(len(spts), dtype=np.int64)
+    face_of[stris.ravel()] = np.repeat(owner[parent], 3)
+    for k in np.unique(face_of[new]):  # loop over faces; OCCT evaluates point by point
+        sel = new[face_of[new] == k]
+        surf = BRepAdaptor_Surface(faces[k][1])
+        vals = [surf.Value(u, v) for u, v in suv[sel].tolist()]
+        spts[sel] = [(q.X(), q.Y(), q.Z()) for q in vals]
+    return spts, stris, parent
 
 
 def _topology(truth, shape, faces):
@@ -513,21 +558,21 @@ def _surface_figures(truth, faces):
     quick = bool(truth.case.get("quick"))
     # Quick (CI) cases: fewer triangles per face and samples at the most (time). The cap
     # coarsens only strongly curved faces, where the FE mesh errs by far more.
-    pts, tris, owner, defl = _triangulate(faces, diag, fine=1e-5,
-                                          cap=4000 if quick else 60000)
+    pts, tris, owner, defl, uv = _triangulate(faces, diag, fine=1e-5,
+                                              cap=4000 if quick else 60000)
     out = dict(deflection_rel=defl / diag)
     if len(tris) == 0:
         return dict(out, samples=0, segmentation=None)
     limit = 15000 if quick else 120000
-    # Samples: the nodes of the triangulation (they lie on the output surface), with
-    # large flat triangles split first so that every region gets samples.
-    spts, stris, parent = even_out(pts, tris, diag / 100.0)
+    # Samples: the nodes of the triangulation, with large triangles split first so that
+    # every region gets samples, all on the output surface.
+    spts, stris, parent = on_surfaces(faces, pts, tris, owner, uv, diag / 100.0)
     samples, inverse = np.unique(spts, axis=0, return_inverse=True)
     weights = np.bincount(inverse.ravel()[stris.ravel()],
                           weights=np.repeat(_areas(spts, stris) / 3, 3), minlength=len(samples))
     total = weights.sum()
     samples, weights = _every_kth(limit, samples, weights)
-    fig, _ = two_sided(samples, weights * (total / weights.sum()), pts, tris, truth)
+    fig, _ = two_sided(samples, weights * (total / weights.sum()), spts, stris, truth)
     out.update(fig, samples=int(len(samples)))
     # Segmentation: each output face F against the CAD face C(F) that covers most of it,
     # on triangle centroids (a node on a face border belongs to two faces).

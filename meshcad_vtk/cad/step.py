@@ -194,13 +194,23 @@ def read_step_faces(path):
     return shape, faces
 
 
-def triangulate_face(face, *, deflection):
+def triangulate_face(face, *, deflection, uv=False):
     """A triangulation of a trimmed face (BRepMesh): points on the surface inside the trim.
+
+    Parameters
+    ----------
+    face : TopoDS_Face
+    deflection : float
+        BRepMesh's linear deflection.
+    uv : bool
+        Also return each node's surface parameters.
 
     Returns
     -------
     points : (p, 3) float
     triangles : (t, 3) int
+    params : (p, 2) float
+        Only with ``uv``.
     """
     import numpy as np
     from OCP.BRep import BRep_Tool
@@ -217,4 +227,10 @@ def triangulate_face(face, *, deflection):
                     (tri.Node(i).Transformed(trsf) for i in range(1, tri.NbNodes() + 1))])
     tris = np.array([tri.Triangle(i).Get() for i in range(1, tri.NbTriangles() + 1)],
                     dtype=np.int64) - 1
-    return pts, tris
+    if not uv:
+        return pts, tris
+    if not tri.HasUVNodes():
+        raise KernelError("BRepMesh's triangulation of the face has no (u, v) nodes.")
+    params = np.array([[q.X(), q.Y()] for q in
+                       (tri.UVNode(i) for i in range(1, tri.NbNodes() + 1))])
+    return pts, tris, params
