@@ -56,3 +56,27 @@ def test_jet_normals_keep_orientation_and_handle_tiny_faces():
     # One triangle: too few neighbours for a jet, the angle-weighted normal stands.
     one = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
     np.testing.assert_allclose(quadric_normals(one, [[0, 1, 2]]), [[0, 0, 1]] * 3, atol=1e-12)
+
+
+@pytest.mark.parametrize("cols, amp", [(3, 1e-3), (6, 1e-3), (3, 1e-2)])
+def test_jet_normals_of_a_strip_one_element_across(cols, amp):
+    # Two rows of nodes (a face one element across, a hole one element deep) cannot carry
+    # a quadric's terms across the rows; solved anyway, those nearly free terms tilted the
+    # normals of this gently curved strip by 80 degrees or more (measured 79-87). The jet
+    # now falls back to the angle-weighted normal there.
+    h = 3.5
+
+    def surface(x, y):
+        z = amp * (x ** 2 + 0.5 * x * y - 0.3 * y ** 2 + 0.2 * y ** 3)
+        g = amp * np.stack([-(2 * x + 0.5 * y), -(0.5 * x - 0.6 * y + 0.6 * y ** 2),
+                            np.ones_like(x) / amp], 1)
+        return np.stack([x, y, z], 1), g / np.linalg.norm(g, axis=1, keepdims=True)
+
+    pts, tri, exact = grid(1, cols, (0.0, h, 0.0, h * cols), surface)
+
+    def err(n):
+        return np.degrees(np.arccos(np.clip(np.abs(np.einsum("ij,ij->i", n, exact)), 0, 1)))
+
+    jet, angle = err(quadric_normals(pts, tri)), err(vertex_normals(pts, tri))
+    assert jet.max() <= angle.max() + 1e-9
+    assert jet.max() < 10.0

@@ -47,13 +47,14 @@ def test_jet_normals_of_a_sparse_hole_stay_radial():
     exact = _radial(wall.points)
     jet = normals.quadric_normals(wall.points, wall.triangles)
     err = np.degrees(np.arccos(np.clip(np.abs(np.sum(jet * exact, axis=1)), 0, 1)))
-    # Every neighbour of a node, the far side of the hole included (the old rule):
-    saved = normals.NORMAL_COS
+    # Every neighbour of a node, the far side of the hole included (the old rule), and
+    # every jet solved however ill-determined (the old solve):
+    saved = normals.NORMAL_COS, normals.SLOPE_LEAK, normals.JET_VIF
     try:
-        normals.NORMAL_COS = -2.0
+        normals.NORMAL_COS, normals.SLOPE_LEAK, normals.JET_VIF = -2.0, 1.0, np.inf
         wide = normals.quadric_normals(wall.points, wall.triangles)
     finally:
-        normals.NORMAL_COS = saved
+        normals.NORMAL_COS, normals.SLOPE_LEAK, normals.JET_VIF = saved
     err_wide = np.degrees(np.arccos(np.clip(np.abs(np.sum(wide * exact, axis=1)), 0, 1)))
     # By symmetry the exact answer is radial; the folded neighbourhood tips it (measured
     # 1e-6 and 28.5 degrees).

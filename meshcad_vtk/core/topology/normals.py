@@ -24,6 +24,23 @@ MIN_NEIGHBOURS = 6
 NORMAL_COS = float(np.cos(np.pi / 4))
 
 
+#: A jet's direction is free (left out of its minimum-norm solution) where the eigenvalue
+#: of its scaled normal equations is below JET_RANK times the largest.
+JET_RANK = 1e-6
+#: Largest share (squared length) of a free direction in the slope terms for the jet's
+#: slope to stand: a free direction that is mostly curvature. Measured: the corners of a
+#: regular 4 x 4 grid leave a cubic direction free with 0.06 of it in the slope, and their
+#: normals stay right; two rows of nodes (a face one element across, a hole one element
+#: deep) free one with 0.17 to 0.5, and solving it tilted the normals by tens of degrees.
+SLOPE_LEAK = 0.1
+#: Largest variance inflation of the jet's slope over a tangent plane's through the same
+#: neighbours, tr(A^+ [:2, :2]) / tr(A[:2, :2]^-1), for the jet to be taken: its slope no
+#: more than about 30x as uncertain. Measured over 40 corpus faces: cubic jets 8-10
+#: (median) and at most 132, quadrics at most 17; rows that are nearly, not exactly,
+#: degenerate (two rows on a curved face) 5e3 to 1e12, with normals 25-37 degrees off.
+JET_VIF = 1e3
+
+
 def quadric_terms(x, y):
     """Monomials x, y, x^2, xy, y^2 of a quadric height function: (..., 5)."""
     return np.stack([x, y, x * x, x * y, y * y], axis=2)
@@ -50,10 +67,11 @@ def ring_neighbours(triangles, n, rings):
     reach = adj.copy()
     for _ in range(rings - 1):
         reach = ((reach + reach @ adj) > 0).astype(np.float64)
-    reach = reach.tolil()
-    reach.setdiag(0)
-    reach = reach.tocsr()
-    reach.eliminate_zeros()
+    # Drop the diagonal on the COO triplets (LIL's setdiag loops in Python per row).
+    reach = reach.tocoo()
+    off = reach.row != reach.col
+    reach = sp.csr_matrix((reach.data[off], (reach.row[off], reach.col[off])), shape=(n, n))
+    reach.sort_indices()
     counts = np.diff(reach.indptr)
     c = int(counts.max()) if n else 0
     pos = reach.indptr[:-1, None] + np.arange(c)
@@ -156,19 +174,32 @@ def quadric_normals(points, triangles, *, rings=2):
     cnt = mask.sum(1)
     coef = np.zeros((len(points), 2))
     ok = np.zeros(len(points), dtype=bool)
-    # A cubic jet where the neighbourhood carries it (slope error O(h^3)), else a quadric.
+    # A cubic jet where the neighbourhood carries it (slope error O(h^3)), else a quadric,
+    # else the angle-weighted normal (O(h), but from the one ring only).
     for cols, need in ((cubic_terms, 12), (quadric_terms, MIN_NEIGHBOURS)):
-        sel = (cnt >= need) & ~ok
-        if not sel.any():
+        sel = np.flatnonzero((cnt >= need) & ~ok)
+        if not len(sel):
             continue
         basis = cols(xs[sel], ys[sel])  # (k, c, p)
         ws = w[sel]
         ata = np.einsum("nc,nci,ncj->nij", ws, basis, basis)
         atb = np.einsum("nc,nci,nc->ni", ws, basis, z[sel] / s[sel])
-        ata += 1e-10 * np.eye(ata.shape[1]) * np.trace(ata, axis1=1, axis2=2)[:, None, None]
-        sol = np.linalg.solve(ata, atb[..., None])[..., 0]
-        coef[sel] = sol[:, :2]
-        ok |= sel
+        # The minimum-norm solution over the determined directions; a node whose free
+        # directions move the slope, or whose slope is ill-determined, tries the next,
+        # lower jet.
+        eig, vec = np.linalg.eigh(ata)
+        free = eig < JET_RANK * eig[:, -1:]
+        leak = np.where(free, (vec[:, :2, :] ** 2).sum(axis=1), 0.0).max(axis=1)
+        inv_eig = np.where(free, 0.0, 1.0 / np.where(free, 1.0, eig))
+        pinv = np.einsum("npk,nk,nqk->npq", vec, inv_eig, vec)
+        plane = ata[:, :2, :2]
+        det2 = plane[:, 0, 0] * plane[:, 1, 1] - plane[:, 0, 1] * plane[:, 1, 0]
+        plane_var = (plane[:, 0, 0] + plane[:, 1, 1]) / np.where(det2 > 0, det2, np.inf)
+        vif = (pinv[:, 0, 0] + pinv[:, 1, 1]) / np.where(plane_var > 0, plane_var, np.nan)
+        det = (leak <= SLOPE_LEAK) & (vif <= JET_VIF) & (eig[:, -1] > 0)
+        sol = np.einsum("npq,nq->np", pinv, atb)
+        coef[sel[det]] = sol[det, :2]
+        ok[sel[det]] = True
     # In scaled coordinates the slope is unchanged: dz/dx = coef[0].
     nrm = -coef[:, 0:1] * e1 - coef[:, 1:2] * e2 + n0
     nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-300)
