@@ -192,6 +192,46 @@ def test_plane_fillet_plane_splits_into_three(jitter, seed):
         assert width <= length <= 1.1 * width
 
 
+@pytest.mark.parametrize("r, jitter, seed", [(2.0, 0.0, 0), (2.5, 0.0, 0), (3.0, 0.0, 0),
+                                          (2.0, 0.2, 1), (2.5, 0.2, 2)])
+def test_fillet_one_element_wide_is_a_face(r, jitter, seed):
+    """A fillet of radius about one element, cut along its middle by the feature angle:
+    no triangle reads its curvature, but its middle nodes lie on neither plane."""
+    h, flat = 2.0, 12.0
+    mesh, s = fillet_shell(r=r, flat=flat, h=h, jitter=jitter, seed=seed)
+    b = boundary_surface(mesh)
+    assert len(faces_from_mesh(mesh, curvature_split=False)) == 2
+    faces = faces_from_mesh(mesh)
+    assert len(faces) == 3
+    s_tri = s[b.node_index][b.triangles].mean(axis=1)
+    # The middle face is the fillet: its triangles reach at most a row past its tangent
+    # lines, and every triangle between the tangent lines is in it.
+    arc = 0.5 * np.pi * r
+    middle = min(faces, key=lambda f: abs(s_tri[f.triangle_index].mean() - (flat + arc / 2)))
+    mine = np.zeros(len(b.triangles), dtype=bool)
+    mine[middle.triangle_index] = True
+    assert np.all((s_tri[mine] > flat - h) & (s_tri[mine] < flat + arc + h))
+    assert np.all(mine[(s_tri > flat + 0.2 * h) & (s_tri < flat + arc - 0.2 * h)])
+
+
+def test_sharp_edge_nodes_lie_on_both_faces():
+    """A sharp corner (no fillet): every border node lies on a plane beside it (both,
+    where the crease runs along a row of nodes), so there is no blend, at any scale."""
+    from meshcad_vtk.core.topology.blends import BLEND_OFFSET, border_offsets
+
+    for scale in (1.0, 1000.0):
+        mesh, _ = fillet_shell(r=1e-3, flat=12.0, h=2.0, jitter=0.2, seed=3, scale=scale)
+        b = boundary_surface(mesh)
+        labels, _ = partition(b, mesh)
+        assert len(np.unique(labels)) == 2
+        node, region, offset, _ = border_offsets(b.points, b.triangles, labels)
+        ok = ~np.isnan(offset)
+        least = np.full(len(b.points), np.inf)
+        np.minimum.at(least, node[ok], offset[ok])
+        measured = least[np.isfinite(least)]
+        assert len(measured) > 10 and measured.max() < 0.1 * BLEND_OFFSET
+
+
 def test_scale_invariance():
     mm, _ = fillet_shell(jitter=0.3, seed=5)
     m, _ = fillet_shell(jitter=0.3, seed=5, scale=1000.0)
@@ -323,3 +363,48 @@ def test_split_cost_on_largest_sample():
     t0 = time.perf_counter()
     curvature_split(b.points, b.triangles, dihedral)
     assert time.perf_counter() - t0 < 5.0  # about 0.1-0.3 s measured (9k triangles)
+
+
+def test_narrow_fillet_takes_its_border_normals_from_its_planes():
+    # A fillet two elements wide has one row of nodes off its tangent lines: its own jets
+    # lean across it and tilt its border normals (measured 4-22 degrees), where the planes
+    # beside it know the shared (G1) normal exactly. fit_faces hands the fillet theirs.
+    from meshcad_vtk.core.edges import edge_chains
+    from meshcad_vtk.core.model import _tangent_normals
+    from meshcad_vtk.core.topology.normals import quadric_normals
+
+    r = 2.0
+    h = 0.25 * np.pi * r  # the arc is two elements; a tangent line is a row of nodes
+    flat = 4 * h
+    mesh, s = fillet_shell(r=r, flat=flat, width=6 * h, h=h)
+    tri = mesh.cells["triangle"]
+    tags = _face_of_node_s(s[tri].mean(axis=1), r, flat) + 1
+    tagged = FEMesh(points=mesh.points, cells=mesh.cells,
+                    cell_data={"face_id": {"triangle": tags}})
+    faces = faces_from_mesh(tagged, face_array="face_id")
+    chains = edge_chains(faces, feature_angle=30.0)
+    i = next(k for k, f in enumerate(faces) if np.all(tags[f.triangle_index] == 2))
+    fillet = faces[i]
+    given = _tangent_normals(i, faces, chains)
+    assert given is not None
+    rows, normals = given
+    node_s = s[fillet.vertex_index]
+    lower = np.abs(node_s - flat) < 1e-9
+    upper = np.abs(node_s - flat - 0.5 * np.pi * r) < 1e-9
+    assert np.all(lower[rows] | upper[rows])
+    assert len(rows) >= 0.6 * (lower | upper).sum()
+    # Exact normals on the tangent lines: the planes' (z = 0, then x = r), up to sign.
+    exact = np.where(lower[rows, None], [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
+
+    def err(n):
+        return np.degrees(np.arccos(np.clip(np.abs(np.einsum("ij,ij->i", n, exact)), 0, 1)))
+
+    assert err(quadric_normals(fillet.points, fillet.triangles)[rows]).max() > 10.0
+    assert err(normals).max() < 0.1
+    # The planes keep their own jets, which have more support than the fillet's, except
+    # perhaps at a corner with the free border (measured: one node each).
+    for k, f in enumerate(faces):
+        if k != i and (got := _tangent_normals(k, faces, chains)) is not None:
+            width = np.ptp(f.points[:, 1])
+            y = f.points[got[0], 1]
+            assert np.all((y < 1e-9) | (y > width - 1e-9))

@@ -263,7 +263,7 @@ def _lattice_triangles(n):
     return np.array(tris, dtype=np.int64)
 
 
-def face_points(face, options=None, *, tangents=None):
+def face_points(face, options=None, *, tangents=None, border_normals=None):
     """A face's nodes and the points inserted on it, as :func:`fit_face` fits them.
 
     Parameters
@@ -274,6 +274,8 @@ def face_points(face, options=None, *, tangents=None):
     tangents : (edges, tangents), optional
         The border's tangents (:func:`~meshcad_vtk.core.edges.border_tangents`); default
         estimated from the border's nodes.
+    border_normals : (local node indices (k,), normals (k, 3)), optional
+        Normals that replace the jets' at those nodes (:func:`_tangent_normals`).
 
     Returns
     -------
@@ -285,11 +287,14 @@ def face_points(face, options=None, *, tangents=None):
     nrm = None
     if opts.insertion == "walton" and opts.normals == "jet":
         nrm = quadric_normals(face.points, face.triangles)
+        if border_normals is not None:
+            nrm[border_normals[0]] = border_normals[1]
     return insert_points(face.points, face.triangles, method=opts.insertion, level=opts.level,
                          normals=nrm, boundary_tangents=tangents)
 
 
-def fit_face(face, options, *, constraints=None, bases=None, extension=None, tangents=None):
+def fit_face(face, options, *, constraints=None, bases=None, extension=None, tangents=None,
+             border_normals=None):
     """Insert points on one face and fit its surface; never raises for a bad face.
 
     ``options`` is a :class:`FitOptions`. ``constraints`` (s, 3): points on the face's
@@ -297,7 +302,8 @@ def fit_face(face, options, *, constraints=None, bases=None, extension=None, tan
     B-rep edges. ``bases``: the bases to choose from (default all). ``extension``:
     (points, triangles, Boundary indices) of mesh beyond the face's border that the
     surface is fitted to as well (its twin's rings: :func:`twins`); the figures are the
-    face's own. ``tangents``: its border's tangents, for :func:`face_points`.
+    face's own. ``tangents``: its border's tangents, and ``border_normals``: normals at
+    its tangent borders, both for :func:`face_points`.
 
     Returns
     -------
@@ -307,7 +313,7 @@ def fit_face(face, options, *, constraints=None, bases=None, extension=None, tan
     fr = FaceResult(id=face.id, name=face.name, face=face, points=len(face.points))
     try:
         work = face if extension is None else _extended(face, extension)
-        pts, ins = face_points(work, options, tangents=tangents)
+        pts, ins = face_points(work, options, tangents=tangents, border_normals=border_normals)
         fr.inserted = int(ins.sum())
         fr.insert_seconds = time.perf_counter() - t0
         # Loop moves the nodes, so its points no longer sit on the triangles' corners.
@@ -540,6 +546,74 @@ def _extension(face, twin, rings=TWIN_RINGS):
     return twin.points[tpos[new]], local[g], new
 
 
+#: Rings around a tangent border that decide its normals: a border node's jet reaches
+#: three rings (quadric_normals), the support is counted over two.
+SUPPORT_RINGS = 2
+
+
+def _patch(face, seeds, rings):
+    """The face's triangles within ``rings`` rings of the global nodes ``seeds``: (points,
+    triangles, global node ids)."""
+    gt = face.vertex_index[face.triangles]
+    reach = np.zeros(int(max(gt.max(), seeds.max())) + 1, dtype=bool)
+    reach[seeds] = True
+    take = np.zeros(len(gt), dtype=bool)
+    for _ in range(rings):  # loop over rings (three)
+        take |= reach[gt].any(axis=1)
+        reach[gt[take].ravel()] = True
+    ids, tri = np.unique(gt[take], return_inverse=True)
+    pos = np.full(len(reach), -1, dtype=np.int64)
+    pos[face.vertex_index] = np.arange(len(face.vertex_index))
+    return face.points[pos[ids]], tri.reshape(-1, 3), ids
+
+
+def _support(triangles, n):
+    """Interior (off-border) nodes within SUPPORT_RINGS rings of each node: what a jet
+    there can lean on besides the border itself. (n,) int."""
+    from .topology.boundary import MeshEdges
+    from .topology.normals import ring_neighbours
+
+    idx, mask = ring_neighbours(triangles, n, SUPPORT_RINGS)
+    inner = ~MeshEdges(triangles, n).border_nodes(n)
+    return (inner[idx] & mask).sum(axis=1)
+
+
+def _tangent_normals(i, faces, chains):
+    """Normals for face i's nodes on its tangent (soft) chains, from the neighbour across
+    where the neighbour's jet has more support: (local node indices, (k, 3) normals), or
+    None.
+
+    The surface is smooth across a tangent border, so both faces share one normal there,
+    but only the wider face can estimate it: a fillet one element wide has no node off
+    its borders, and its own jets tilt its border normals by tens of degrees where the
+    plane beside it is right to a hundredth of a degree."""
+    from .topology.normals import quadric_normals
+
+    face = faces[i]
+    index = {f.id: j for j, f in enumerate(faces)}
+    local = np.full(1 + int(face.vertex_index.max()), -1, dtype=np.int64)
+    local[face.vertex_index] = np.arange(len(face.vertex_index))
+    rows, normals = [], []
+    for nb_id, cs in face.neighbours.items():  # loop over neighbours (a few)
+        soft = [c for c in cs if nb_id in index
+                and getattr(chains.get(tuple(int(x) for x in c)), "soft", False)]
+        if not soft:
+            continue
+        shared = np.unique(np.concatenate(soft))
+        nb = faces[index[nb_id]]
+        own_p, own_t, own_ids = _patch(face, shared, 3)
+        nb_p, nb_t, nb_ids = _patch(nb, shared, 3)
+        at_own = np.searchsorted(own_ids, shared)
+        at_nb = np.searchsorted(nb_ids, shared)
+        better = _support(nb_t, len(nb_p))[at_nb] > _support(own_t, len(own_p))[at_own]
+        if better.any():
+            rows.append(local[shared[better]])
+            normals.append(quadric_normals(nb_p, nb_t)[at_nb[better]])
+    if not rows:
+        return None
+    return np.concatenate(rows), np.concatenate(normals)
+
+
 def _fit_inputs(i, faces, chains, pairs):
     """:func:`fit_face`'s keywords for face i: its edge-curve samples (not its twin cut's,
     which its surface and its twin's decide) and its border's tangents, or, for a twin,
@@ -550,7 +624,8 @@ def _fit_inputs(i, faces, chains, pairs):
         return {}
     if i not in pairs:
         return dict(constraints=curve_samples(faces[i], chains),
-                    tangents=border_tangents(faces[i], chains))
+                    tangents=border_tangents(faces[i], chains),
+                    border_normals=_tangent_normals(i, faces, chains))
     return dict(constraints=curve_samples(faces[i], chains, skip_soft=True),
                 extension=_extension(faces[i], faces[pairs[i]]))
 

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import segment as _segment
+from .blends import split_blends
 from ..options import OPTIONS
 from .boundary import (Boundary, MeshEdges, border_cycles, boundary_surface, components,
                        unique_rows)
@@ -427,6 +428,9 @@ def partition(boundary: Boundary, mesh: FEMesh, *, face_array: str | None = None
                                            active=untagged)
             comp = keep_real_junctions(boundary.points, boundary.triangles, regions, cut,
                                        t1=edges.tri[h1], t2=edges.tri[h2])
+            # A fillet one element wide, cut along its middle by the feature angle, has
+            # no triangle of its own curvature: its middle nodes lie on neither half.
+            comp = split_blends(boundary.points, boundary.triangles, comp, active=untagged)
         _, fresh = np.unique(comp[untagged], return_inverse=True)
         base = int(labels.max()) + 1 if not np.all(untagged) else 0
         labels[untagged] = base + fresh.ravel()
