@@ -546,9 +546,11 @@ def _extension(face, twin, rings=TWIN_RINGS):
     return twin.points[tpos[new]], local[g], new
 
 
-#: Rings around a tangent border that decide its normals: a border node's jet reaches
-#: three rings (quadric_normals), the support is counted over two.
+#: Rings around a tangent border that decide its normals: the support is counted over
+#: two; a border node's jet reaches three (quadric_normals: its rings plus one), which
+#: the patches either side must hold.
 SUPPORT_RINGS = 2
+_JET_RINGS = 3
 
 
 def _patch(face, seeds, rings):
@@ -558,7 +560,7 @@ def _patch(face, seeds, rings):
     reach = np.zeros(int(max(gt.max(), seeds.max())) + 1, dtype=bool)
     reach[seeds] = True
     take = np.zeros(len(gt), dtype=bool)
-    for _ in range(rings):  # loop over rings (three)
+    for _ in range(rings):  # loop over rings (a few)
         take |= reach[gt].any(axis=1)
         reach[gt[take].ravel()] = True
     ids, tri = np.unique(gt[take], return_inverse=True)
@@ -584,9 +586,9 @@ def _tangent_normals(i, faces, chains):
     None.
 
     The surface is smooth across a tangent border, so both faces share one normal there,
-    but only the wider face can estimate it: a fillet one element wide has no node off
-    its borders, and its own jets tilt its border normals by tens of degrees where the
-    plane beside it is right to a hundredth of a degree."""
+    but only the wider face can estimate it: a fillet one or two elements wide has few or
+    no nodes off its borders, and its own jets tilt its border normals (4-22 degrees on
+    one two elements wide) where the plane beside it is exact."""
     from .topology.normals import quadric_normals
 
     face = faces[i]
@@ -601,8 +603,8 @@ def _tangent_normals(i, faces, chains):
             continue
         shared = np.unique(np.concatenate(soft))
         nb = faces[index[nb_id]]
-        own_p, own_t, own_ids = _patch(face, shared, 3)
-        nb_p, nb_t, nb_ids = _patch(nb, shared, 3)
+        own_p, own_t, own_ids = _patch(face, shared, _JET_RINGS)
+        nb_p, nb_t, nb_ids = _patch(nb, shared, _JET_RINGS)
         at_own = np.searchsorted(own_ids, shared)
         at_nb = np.searchsorted(nb_ids, shared)
         better = _support(nb_t, len(nb_p))[at_nb] > _support(own_t, len(own_p))[at_own]

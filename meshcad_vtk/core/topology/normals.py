@@ -121,7 +121,9 @@ def quadric_normals(points, triangles, *, rings=2):
     ``z = d x + e y + (quadratic) + (cubic)`` through the node (FE nodes lie on the
     surface) to its ``rings``-ring neighbours, by least squares weighted towards the
     nearer ones; the normal is ``(-d, -e, 1)``. The cubic terms are used where at least 12
-    neighbours carry them; nodes with fewer than 6 keep the angle-weighted normal.
+    neighbours carry them and determine the slope (:data:`SLOPE_LEAK`, :data:`JET_VIF`),
+    else the quadric terms under the same test (at least 6 neighbours); other nodes keep
+    the angle-weighted normal.
 
     Parameters
     ----------
@@ -188,7 +190,7 @@ def quadric_normals(points, triangles, *, rings=2):
         # directions move the slope, or whose slope is ill-determined, tries the next,
         # lower jet.
         eig, vec = np.linalg.eigh(ata)
-        free = eig < JET_RANK * eig[:, -1:]
+        free = eig <= JET_RANK * eig[:, -1:]
         leak = np.where(free, (vec[:, :2, :] ** 2).sum(axis=1), 0.0).max(axis=1)
         inv_eig = np.where(free, 0.0, 1.0 / np.where(free, 1.0, eig))
         pinv = np.einsum("npk,nk,nqk->npq", vec, inv_eig, vec)
