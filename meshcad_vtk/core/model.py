@@ -21,7 +21,8 @@ from .fitting.metrics import deviation, lattice, pole_triangles
 from .insertion.walton import insert_points
 from .options import OPTIONS, FitOptions
 from .topology.geometry import unwrap_periodic
-from .topology.normals import quadric_normals
+from .topology.boundary import MeshEdges
+from .topology.normals import quadric_normals, ring_neighbours
 
 
 @dataclass
@@ -572,9 +573,6 @@ def _patch(face, seeds, rings):
 def _support(triangles, n):
     """Interior (off-border) nodes within SUPPORT_RINGS rings of each node: what a jet
     there can lean on besides the border itself. (n,) int."""
-    from .topology.boundary import MeshEdges
-    from .topology.normals import ring_neighbours
-
     idx, mask = ring_neighbours(triangles, n, SUPPORT_RINGS)
     inner = ~MeshEdges(triangles, n).border_nodes(n)
     return (inner[idx] & mask).sum(axis=1)
@@ -589,8 +587,6 @@ def _tangent_normals(i, faces, chains):
     but only the wider face can estimate it: a fillet one or two elements wide has few or
     no nodes off its borders, and its own jets tilt its border normals (4-22 degrees on
     one two elements wide) where the plane beside it is exact."""
-    from .topology.normals import quadric_normals
-
     face = faces[i]
     index = {f.id: j for j, f in enumerate(faces)}
     local = np.full(1 + int(face.vertex_index.max()), -1, dtype=np.int64)
