@@ -133,7 +133,9 @@ def test_border_loops_of_an_annulus_and_a_disk():
 def test_bend_gets_a_flip_free_periodic_annulus_base(jitter):
     pts, tri, phi, s = tube(bend, jitter=jitter)
     tri = orient_outward(pts, tri)
-    par = parametrize(pts, tri)
+    # Among the bases for any two-loop face (the torus angles of the bend base win
+    # outright: test_bends.py).
+    par = parametrize(pts, tri, kinds=("plane", "cylinder", "harmonic", "annulus"))
     assert par.kind == "annulus", par.info["tried"]
     check_periodic_base(pts, tri, par, 48)
     # v runs from one end to the other: nearly the bend angle fraction (exact harmonic v
@@ -143,12 +145,13 @@ def test_bend_gets_a_flip_free_periodic_annulus_base(jitter):
     assert np.abs(v - sv).max() < 0.05
 
 
-def test_bend_fit_is_periodic_and_close_to_the_torus_between_the_nodes():
+@pytest.mark.parametrize("base", ["annulus", "bend"])
+def test_bend_fit_is_periodic_and_close_to_the_torus_between_the_nodes(base):
     pts, tri, _, _ = tube(bend)
     tri = orient_outward(pts, tri)
-    surf = fit_surface(pts, triangles=tri)
+    surf = fit_surface(pts, triangles=tri, bases=(base,))
     rep = surf.fit_report
-    assert rep.base == "annulus" and rep.status == "ok"
+    assert rep.base == base and rep.status == "ok"
     assert surf.periodic == (True, False)
     # Continuous across the seam: u = 0 and u = 1 give the same points and tangents.
     v = np.linspace(0, 1, 17)

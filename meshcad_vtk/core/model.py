@@ -367,7 +367,7 @@ def fit_face(face, options, *, constraints=None, bases=None, extension=None, tan
 
 
 #: Every base a face may be fitted on (:func:`~meshcad_vtk.core.fitting.param.parametrize`).
-BASES = ("plane", "cylinder", "harmonic", "annulus")
+BASES = ("plane", "cylinder", "harmonic", "annulus", "bend")
 
 
 def _extended(face, extension):

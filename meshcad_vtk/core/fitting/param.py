@@ -33,7 +33,7 @@ class Parametrization:
     Attributes
     ----------
     kind : str
-        "plane", "cylinder", "harmonic", "annulus", "sphere" or "torus".
+        "plane", "cylinder", "harmonic", "annulus", "bend", "sphere" or "torus".
     uv : (n, 2) float
         Parameters in [0, 1]^2.
     periodic_u : bool
@@ -839,6 +839,91 @@ def torus_parametrization(points, triangles):
                            info=frame)
 
 
+#: Largest RMS spread, relative to the tube radius, of a bend's nodes stepped in along
+#: their normals about its core circle.
+BEND_SPINE = 0.1
+
+
+def _spine_residual(points, normals, r):
+    """Circle through the points ``p - r n`` (a tube's core when r is its radius): centre,
+    unit axis, radius and RMS distance of those points to it."""
+    c = points - r * normals
+    mid = c.mean(axis=0)
+    _, _, vt = np.linalg.svd(c - mid, full_matrices=False)
+    e1, e2, axis = vt
+    x, y, z = (c - mid) @ e1, (c - mid) @ e2, (c - mid) @ axis
+    a = np.column_stack([x, y, np.ones(len(c))])
+    sol, *_ = np.linalg.lstsq(a, -(x * x + y * y), rcond=None)
+    cx, cy = -0.5 * sol[0], -0.5 * sol[1]
+    r2 = cx * cx + cy * cy - sol[2]
+    if not np.isfinite(r2) or r2 <= 0:
+        return mid, axis, 0.0, np.inf
+    radius = float(np.sqrt(r2))
+    off = np.hypot(x - cx, y - cy) - radius
+    return mid + cx * e1 + cy * e2, axis, radius, float(np.sqrt(np.mean(off * off + z * z)))
+
+
+def bend_parametrization(points, triangles):
+    """A tube bent about an axis (a torus section between two loops around the tube, as a
+    pipe bend): u the angle about its core circle (periodic), v the angle about the bend's
+    axis across the bend. Exact angles of the torus, so a bend of any angle maps without
+    the fold a cylinder's height would need.
+
+    The core circle is the circle through the points ``p - r n`` (each node stepped
+    inwards by the tube radius along its normal), with r the radius that puts them on one
+    circle best. The map is one-to-one when every ray from the core circle meets the face
+    once (the least cosine between a facet's normal and its ray is above 0): a straight
+    tube has no core circle, and a face that is no tube fails the test."""
+    from ..topology.geometry import unit_rows
+    from scipy.optimize import minimize_scalar
+
+    if triangles is None or len(triangles) == 0:
+        raise ParametrizationError("the bend base needs the face's triangles")
+    if len(_border_loops(triangles, len(points))) != 2:
+        raise ParametrizationError("the bend base needs a face with two border loops")
+    normals = unit_rows(vertex_normals(points, triangles))
+    size = float(np.linalg.norm(points.max(0) - points.min(0)))
+    best = minimize_scalar(lambda r: _spine_residual(points, normals, r)[3],
+                           bounds=(-size, size), method="bounded",
+                           options={"xatol": 1e-6 * size})
+    centre, axis, radius, res = _spine_residual(points, normals, float(best.x))
+    tube = abs(float(best.x))
+    # The nodes stepped in by the tube radius must meet on one circle (to a tenth of that
+    # radius: normals off by some 6 degrees), which must be wider than the tube.
+    if not (np.isfinite(res) and res <= BEND_SPINE * tube and radius > tube):
+        raise ParametrizationError(
+            f"no core circle through the face's normals (spread {res:.3g} about a circle of "
+            f"radius {radius:.3g}, tube radius {tube:.3g})")
+    corners = points[triangles]
+    cross = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    area = 0.5 * np.linalg.norm(cross, axis=1)
+    mid = corners.mean(axis=1)
+    q = mid - centre
+    radial = q - np.outer(q @ axis, axis)
+    core = centre + unit_rows(radial) * radius
+    cos = np.einsum("ij,ij->i", unit_rows(mid - core), unit_rows(cross))
+    sign = 1.0 if np.sum(area * cos) >= 0 else -1.0  # an inner wall faces its core
+    least = float((sign * cos).min())
+    if not least > 0.0:
+        raise ParametrizationError(
+            f"face is not met once by the rays from its core circle (least cosine {least:.3g})")
+    e1 = unit_rows(radial[np.argmax(area)][None])[0]
+    frame = {"centre": centre, "axis": axis, "e1": e1, "e2": np.cross(axis, e1),
+             "radius": radius}
+    ang = torus_uv(points, frame)
+    # Across the bend: its angle about the axis, cut in the widest gap (the bend's
+    # open side), then scaled to [0, 1].
+    turn = ang[:, 0] * 2 * np.pi
+    s = np.sort(turn)
+    gaps = np.diff(np.concatenate([s, [s[0] + 2 * np.pi]]))
+    g = int(np.argmax(gaps))
+    across = np.mod(turn - (s[g] + 0.5 * gaps[g]), 2 * np.pi)
+    uv, _ = _normalise(np.column_stack([ang[:, 1], across]), periodic_u=True)
+    frame["angle"] = float(2 * np.pi - gaps[g])
+    frame["tube"] = tube
+    return Parametrization("bend", uv, periodic_u=True, info=frame)
+
+
 def _wrapping_loops(triangles, n, u):
     """How many border loops go around a periodic u (u in [0, 1), period 1): those whose
     unwrapped u changes by a whole turn along the loop."""
@@ -858,7 +943,8 @@ def _prefer(cand, best):
     return best is None or cand.distortion < best.distortion
 
 
-def parametrize(points, triangles=None, *, kinds=("plane", "cylinder", "harmonic", "annulus")):
+def parametrize(points, triangles=None, *, kinds=("plane", "cylinder", "harmonic", "annulus",
+                                                 "bend")):
     """Pick the base with the least distortion and no flipped triangles.
 
     Parameters
@@ -898,13 +984,14 @@ def parametrize(points, triangles=None, *, kinds=("plane", "cylinder", "harmonic
         "annulus": lambda: annulus_parametrization(points, triangles),
         "sphere": lambda: sphere_parametrization(points, triangles),
         "torus": lambda: torus_parametrization(points, triangles),
+        "bend": lambda: bend_parametrization(points, triangles),
     }
     unknown = set(kinds) - set(builders)
     if unknown:
         raise InputError(f"Unknown parametrization {sorted(unknown)}; choose from {sorted(builders)}.")
     best, tried = None, {}
     for kind in kinds:
-        if kind in ("harmonic", "annulus", "sphere", "torus") and triangles is None:
+        if kind in ("harmonic", "annulus", "sphere", "torus", "bend") and triangles is None:
             continue
         try:
             cand = builders[kind]()

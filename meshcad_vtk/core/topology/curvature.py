@@ -67,7 +67,7 @@ def _neighbourhoods(triangles: np.ndarray, n: int, rings: int):
     return idx, mask
 
 
-def jet_curvatures(points, triangles, *, rings: int = 2):
+def jet_curvatures(points, triangles, *, rings: int = 2, directions: bool = False):
     """Node normals and shape operators from a local jet fit.
 
     In a frame ``(e1, e2, n0)`` on the angle-weighted normal ``n0`` the height function
@@ -86,6 +86,8 @@ def jet_curvatures(points, triangles, *, rings: int = 2):
         Consistently oriented triangles; a node's neighbourhood follows their edges.
     rings : int, optional
         Neighbourhood size in edge rings. default: 2.
+    directions : bool, optional
+        Also return the direction of the principal curvature of smaller magnitude.
 
     Returns
     -------
@@ -93,6 +95,11 @@ def jet_curvatures(points, triangles, *, rings: int = 2):
         Unit normals (the angle-weighted normal where the fit had too few neighbours).
     k1, k2 : (n,) float
         Principal curvatures, ``k1 >= k2``; NaN where the fit had too few neighbours.
+    gentle : (n, 3) float
+        Only with ``directions``: the unit tangent along which the surface bends least
+        (the eigenvector of ``W`` for the curvature of smaller magnitude, on the graph's
+        tangent vectors ``(1, 0, a1)`` and ``(0, 1, a2)``); its sign is arbitrary, and it
+        means little where the two curvatures are close (a plane, a sphere).
     """
     points = np.asarray(points, dtype=float)
     triangles = np.asarray(triangles, dtype=np.int64)
@@ -149,7 +156,20 @@ def jet_curvatures(points, triangles, *, rings: int = 2):
     nrm = -a1[:, None] * e1 - a2[:, None] * e2 + n0
     nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-300)
     good = ok & np.all(np.isfinite(nrm), axis=1)
-    return np.where(good[:, None], nrm, n0), k1, k2
+    nrm = np.where(good[:, None], nrm, n0)
+    if not directions:
+        return nrm, k1, k2
+    # W's eigenvalue of smaller magnitude (curvature -lam) and its eigenvector, from the
+    # row of (W - lam) with the larger entries (the other is near zero at a double root).
+    lam = np.where(np.abs(tr / 2.0 - disc) <= np.abs(tr / 2.0 + disc), tr / 2.0 - disc,
+                   tr / 2.0 + disc)
+    r1 = np.column_stack([w12, lam - w11])
+    r2 = np.column_stack([lam - w22, w21])
+    vec = np.where((np.abs(r1).sum(1) >= np.abs(r2).sum(1))[:, None], r1, r2)
+    vec = np.where(np.abs(vec).sum(1, keepdims=True) > 0, vec, [[1.0, 0.0]])
+    gentle = vec[:, :1] * (e1 + a1[:, None] * n0) + vec[:, 1:] * (e2 + a2[:, None] * n0)
+    gentle /= np.maximum(np.linalg.norm(gentle, axis=1, keepdims=True), 1e-300)
+    return nrm, k1, k2, gentle
 
 
 def triangle_curvatures(points, triangles, normals):

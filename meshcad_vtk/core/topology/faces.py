@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import segment as _segment
+from .bends import split_bends
 from .blends import split_blends
 from ..options import OPTIONS
 from .boundary import (Boundary, MeshEdges, border_cycles, boundary_surface, components,
@@ -431,6 +432,9 @@ def partition(boundary: Boundary, mesh: FEMesh, *, face_array: str | None = None
             # A fillet one element wide, cut along its middle by the feature angle, has
             # no triangle of its own curvature: its middle nodes lie on neither half.
             comp = split_blends(boundary.points, boundary.triangles, comp, active=untagged)
+            # A pipe's bend and its straight legs meet with no jump in curvature all round
+            # (after the blends: the new borders are tangent lines, no blend's middle).
+            comp = split_bends(boundary.points, boundary.triangles, comp, active=untagged)
         _, fresh = np.unique(comp[untagged], return_inverse=True)
         base = int(labels.max()) + 1 if not np.all(untagged) else 0
         labels[untagged] = base + fresh.ravel()

@@ -22,8 +22,10 @@ import heapq
 
 import numpy as np
 
+from .geometry import unit_rows
+
 __all__ = ["MERGE_RESIDUAL", "revolution_axis", "fit_revolution", "merge_curved_regions",
-           "keep_real_junctions"]
+           "keep_real_junctions", "facet_frames", "primitive_residual"]
 
 #: Largest RMS distance of a union's nodes to its cone or sphere, relative to the mean
 #: edge length, for the union to be one face: half the chordal sagitta of an
@@ -78,22 +80,27 @@ def _sphere_residual(p):
 
 
 #: The facets' normal lines of a surface of revolution meet its axis (a sphere's: its
-#: centre): they may miss it by this share of the radius, a normal about 6 degrees off.
+#: centre): each may turn out of its meridian plane (through the axis) by this sine, a
+#: normal about 6 degrees off.
 NORMAL_AIM = 0.1
 
 
 def _aims(centres, normals, weights, point, axis, radius):
     """Whether the facets' normal lines meet the axis line (point, axis), or the centre
-    ``point`` when ``axis`` is None, within NORMAL_AIM of the radius (weighted mean)."""
+    ``point`` when ``axis`` is None, to within NORMAL_AIM (weighted mean): the sine of
+    the angle by which each normal leaves the plane through its centroid and the axis (or
+    its line through the centre). An angle, not the distance between the lines: a normal
+    nearly parallel to the axis (the crown of a torus) meets it far away, so a small
+    turn moves that distance by much."""
     d = centres - point
     if axis is None:
-        miss = np.linalg.norm(np.cross(d, normals), axis=1)
+        off = np.linalg.norm(np.cross(unit_rows(d), normals), axis=1)
     else:
-        cross = np.cross(normals, axis)
-        size = np.linalg.norm(cross, axis=1)
-        miss = np.abs(np.einsum("ij,ij->i", d, cross)) / np.maximum(size, 1e-12)
-        miss = np.where(size > 1e-6, miss, np.linalg.norm(np.cross(d, axis), axis=1))
-    return float(weights @ miss / max(weights.sum(), 1e-300)) <= NORMAL_AIM * radius
+        t = np.cross(axis, d)  # across the meridian plane
+        size = np.linalg.norm(t, axis=1)
+        off = np.where(size > 1e-12 * max(float(radius), 1e-300),
+                       np.abs(np.einsum("ij,ij->i", normals, t)) / np.maximum(size, 1e-300), 0.0)
+    return float(weights @ off / max(weights.sum(), 1e-300)) <= NORMAL_AIM
 
 
 def revolution_axis(centres, normals, weights=None):
@@ -145,12 +152,18 @@ def _meridian_residual(points, point, direction):
 NORMAL_SPREAD = 10.0
 
 
-def _directions(normals, axis):
-    """How many distinct directions (NORMAL_SPREAD apart) the normals face about axis."""
+def _directions(normals, axis, fan=True):
+    """How many distinct directions (NORMAL_SPREAD apart) the normals face about axis:
+    one per cluster (a coarse strip's facets face one way), plus, with ``fan``, the span
+    covered inside the clusters in steps of NORMAL_SPREAD (a finely meshed cylinder's
+    normals fan out with no gap at all, and face every way)."""
     e1, e2 = _frame(axis)
     ang = np.sort(np.arctan2(normals @ e2, normals @ e1))
     gaps = np.diff(np.append(ang, ang[0] + 2 * np.pi))
-    return max(1, int(np.count_nonzero(gaps > np.radians(NORMAL_SPREAD))))
+    step = np.radians(NORMAL_SPREAD)
+    apart = gaps > step
+    inside = int(gaps[~apart].sum() / step) if fan else 0
+    return max(1, int(np.count_nonzero(apart)) + inside)
 
 
 def _plane_residual(p):
@@ -158,7 +171,7 @@ def _plane_residual(p):
     return float(np.linalg.svd(q, compute_uv=False)[-1] / np.sqrt(len(p)))
 
 
-def fit_revolution(points, centres, normals, weights=None):
+def fit_revolution(points, centres, normals, weights=None, *, fan=True):
     """The RMS distance of points to their best surface of revolution with a straight or
     circular meridian (a cylinder, a cone, a sphere, a torus), and whether the region
     determines it: a circle passes through any three points, so the nodes of two planar
@@ -173,6 +186,11 @@ def fit_revolution(points, centres, normals, weights=None):
         Facet centroids and unit normals of the region.
     weights : (m,) float, optional
         Facet areas.
+    fan : bool, optional
+        Count the directions a fine fan of normals faces within one cluster (default). Off,
+        only the clusters count, so a finely meshed patch is never determined: how
+        :func:`keep_real_junctions` was calibrated (its pieces are small fine patches, and
+        a small patch fits some surface of revolution whatever it is).
 
     Returns
     -------
@@ -206,7 +224,7 @@ def fit_revolution(points, centres, normals, weights=None):
             best, best_axis = res, axis
     if best_axis is None:  # a sphere, or nothing: directions about the first axis
         best_axis = np.linalg.eigh(nn)[1][:, 0]
-    return best, _directions(normals, best_axis) >= 3
+    return best, _directions(normals, best_axis, fan) >= 3
 
 
 def _members(regions):
@@ -338,7 +356,7 @@ def merge_curved_regions(points, triangles, regions, *, active=None, t1=None, t2
     return root[np.searchsorted(ids, regions)]
 
 
-def _facet_frames(points, triangles):
+def facet_frames(points, triangles):
     corners = points[triangles]
     normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
     area = 0.5 * np.linalg.norm(normal, axis=1)
@@ -347,7 +365,7 @@ def _facet_frames(points, triangles):
     return corners.mean(axis=1), normal, area, edge_len
 
 
-def _primitive_residual(points, triangles, tri, frames):
+def primitive_residual(points, triangles, tri, frames, fan=True):
     """RMS distance of the nodes of triangles ``tri`` to their best plane or determined
     surface of revolution, over their mean edge length."""
     centre, normal, area, edge_len = frames
@@ -356,7 +374,7 @@ def _primitive_residual(points, triangles, tri, frames):
     if h <= 0:
         return 0.0
     best = _plane_residual(nodes) / h
-    res, determined = fit_revolution(nodes, centre[tri], normal[tri], area[tri])
+    res, determined = fit_revolution(nodes, centre[tri], normal[tri], area[tri], fan=fan)
     if determined:
         best = min(best, res / h)
     return best
@@ -403,7 +421,7 @@ def keep_real_junctions(points, triangles, before, after, *, t1, t2, residual=ME
         return after
     pairs = np.unique(np.column_stack([np.minimum(a[link], b[link]),
                                        np.maximum(a[link], b[link])]), axis=0)
-    frames = _facet_frames(points, triangles)
+    frames = facet_frames(points, triangles)
     ids, members = _members(after)
     simple = {}
     parent = {int(i): int(i) for i in ids}
@@ -415,9 +433,9 @@ def keep_real_junctions(points, triangles, before, after, *, t1, t2, residual=ME
             continue
         for r in (ri, rj):
             if r not in simple:
-                simple[r] = _primitive_residual(points, triangles, members[r], frames)
+                simple[r] = primitive_residual(points, triangles, members[r], frames, fan=False)
         union = np.concatenate([members[ri], members[rj]])
-        r_union = _primitive_residual(points, triangles, union, frames)
+        r_union = primitive_residual(points, triangles, union, frames, fan=False)
         real = (r_union >= JUNCTION_WORSE * max(simple[ri], simple[rj])
                 or r_union >= JUNCTION_BETTER * min(simple[ri], simple[rj]))
         if r_union <= residual or not real:

@@ -43,9 +43,11 @@ Steps, all on arrays (Python loops only over sweeps, passes and pairs of regions
 6. Every label is made edge-connected and pieces of fewer than ``min_triangles`` triangles
    merge into the neighbour they share the longest border with.
 
-What it cannot see: a junction where the curvature is continuous too (G2). A torus bend
-continuing into a straight cylinder of the same tube radius has the same curvatures on the
-bend's flanks as the cylinder, so the two stay one face.
+What it cannot see: a junction where the curvature is continuous too (G2), or continuous
+along part of the junction. A torus bend continuing into a straight cylinder of the same
+tube radius has the same curvatures on the bend's flanks as the cylinder, so the two stay
+one face here; :mod:`~meshcad_vtk.core.topology.bends` splits them afterwards by how fast
+the gentle principal direction turns.
 """
 
 from __future__ import annotations
@@ -58,7 +60,7 @@ from .boundary import MeshEdges, components
 from .curvature import jet_curvatures, split_by_label, triangle_curvatures
 
 __all__ = ["CURVATURE_JUMP", "CURVATURE_KNEE", "MIN_FACE_TRIANGLES", "curvature_features",
-           "curvature_split"]
+           "curvature_split", "graph_cut", "grow_unassigned", "merge_small", "triangle_pairs"]
 
 #: Largest change of a curvature feature between neighbouring triangles of one face.
 CURVATURE_JUMP = 0.5
@@ -75,7 +77,7 @@ _BAND_RINGS = 3
 _DATA_WEIGHT = 0.5
 
 
-def _pairs(triangles: np.ndarray, n_points: int):
+def triangle_pairs(triangles: np.ndarray, n_points: int):
     """Triangles across every edge used by exactly two triangles: (e,) t1, t2, a, b."""
     edges = MeshEdges(triangles, n_points)
     h1, h2 = edges.manifold_pairs()
@@ -137,7 +139,7 @@ def _rough_fans(triangles, regions, feat, jump):
     return out
 
 
-def _grow_unassigned(label, t1, t2, feat):
+def grow_unassigned(label, t1, t2, feat):
     """Give unassigned (-1) triangles the label of their closest-curvature neighbour."""
     tt = np.concatenate([t1, t2])
     nn = np.concatenate([t2, t1])
@@ -224,7 +226,7 @@ def _cut_two(n, i, j, cap, src, snk):
     return side[:n]
 
 
-def _graph_cut(label, t1, t2, length, feat, jump):
+def graph_cut(label, t1, t2, length, feat, jump):
     """Re-draw each border between two regions as a minimum cut: border length (in
     median edge lengths) plus the curvature misfit of each triangle to the two regions,
     over a band of ``_BAND_RINGS`` triangles either side. The cut is the shortest border
@@ -276,7 +278,7 @@ def _relabel_consecutive(label):
     return inv.ravel().astype(np.int64)
 
 
-def _merge_small(label, t1, t2, length, min_triangles):
+def merge_small(label, t1, t2, length, min_triangles):
     """Make labels connected; merge pieces below ``min_triangles`` into the neighbour
     they share the longest border with."""
     m = len(label)
@@ -342,7 +344,7 @@ def curvature_split(points, triangles, regions, *, active=None, jump: float = CU
     if m == 0:
         return regions
     active = np.ones(m, dtype=bool) if active is None else np.asarray(active, dtype=bool)
-    t1, t2, a, b = _pairs(triangles, len(points))
+    t1, t2, a, b = triangle_pairs(triangles, len(points))
     inner = (regions[t1] == regions[t2]) & active[t1] & active[t2]
     t1, t2, a, b = t1[inner], t2[inner], a[inner], b[inner]
     length = np.linalg.norm(points[a] - points[b], axis=1)
@@ -381,7 +383,7 @@ def curvature_split(points, triangles, regions, *, active=None, jump: float = CU
     label = np.where(whole, core_max + regions, label)
 
     # 4. Junction rows join the closest-curvature neighbouring core.
-    label = _grow_unassigned(label, t1, t2, feat)
+    label = grow_unassigned(label, t1, t2, feat)
     label = np.where(label < 0, core_max + regions, label)  # unreachable: keep region
 
     label = _merge_similar(label, t1, t2, feat, jump)
@@ -390,7 +392,7 @@ def curvature_split(points, triangles, regions, *, active=None, jump: float = CU
     # most border with when that shortens the border. Only triangles that gain more than
     # every moving neighbour move in one sweep (an independent set), so the border length
     # falls strictly and a sawtooth row cannot swap back and forth.
-    label = _graph_cut(label, t1, t2, length, feat, jump)
+    label = graph_cut(label, t1, t2, length, feat, jump)
     for _ in range(_SMOOTH_SWEEPS):
         best, share = _edge_share(label, t1, t2, length, m)
         same = label[t1] == label[t2]
@@ -410,5 +412,5 @@ def curvature_split(points, triangles, regions, *, active=None, jump: float = CU
         label = np.where(move, best, label)
 
     # 6. Connected pieces, small ones merged; inactive triangles keep their regions.
-    label = _merge_small(label, t1, t2, length, min_triangles)
+    label = merge_small(label, t1, t2, length, min_triangles)
     return _relabel_consecutive(np.where(active, label, m + regions))
