@@ -1,7 +1,9 @@
 """The ``meshcad`` command line.
 
-Exit codes: 0 done; 2 bad input or options (one line on stderr, no output left behind);
-3 partial (some faces failed; the rest is written and the report says why).
+Exit codes: 0 done; 2 bad input or options, or an OS error (one line on stderr, no output
+left behind); 3 partial (some faces failed; the rest is written and the report says why);
+130 interrupted (Ctrl-C; no output left behind). Warnings come after the run, one line
+each (``meshcad: warning: FILE: ...``), and only when it wrote its outputs.
 """
 
 from __future__ import annotations
@@ -10,12 +12,13 @@ import argparse
 import os
 import sys
 import time
+import warnings
 
 from ._version import __version__
 from .core.options import OPTIONS
-from .errors import InputError, MeshcadError
+from .errors import InputError, MeshcadError, MeshcadWarning
 
-EXIT_OK, EXIT_INPUT, EXIT_PARTIAL = 0, 2, 3
+EXIT_OK, EXIT_INPUT, EXIT_PARTIAL, EXIT_INTERRUPTED = 0, 2, 3, 130
 
 
 class _Progress:
@@ -176,6 +179,87 @@ def _summary(rec, out):
     return "\n".join(lines)
 
 
+def _one_line(text) -> str:
+    return " ".join(str(text).split())
+
+
+def _check_outputs(args):
+    """Refuse, before any work, outputs that cannot be written or that would overwrite
+    the input or each other (``-o``, ``--report``, ``--vtk`` and the .vtm's block folder)."""
+    ext = os.path.splitext(args.output)[1].lower()
+    if ext not in (".step", ".stp", ".vtu", ".vtk"):
+        raise InputError(f"{args.output}: output must be .step, .stp, .vtu or .vtk.")
+    if args.vtk and os.path.splitext(args.vtk)[1].lower() not in (".vtm", ".vtu", ".vtk"):
+        raise InputError(f"{args.vtk}: --vtk must be .vtm, .vtu or .vtk.")
+    source = os.path.realpath(args.input)
+    taken = {source: "the input"}
+    outs = [("-o", args.output), ("--report", args.report), ("--vtk", args.vtk)]
+    if args.vtk and args.vtk.lower().endswith(".vtm"):
+        outs.append(("--vtk's block folder", os.path.splitext(args.vtk)[0]))
+    for flag, out in outs:
+        if not out:
+            continue
+        real = os.path.realpath(out)
+        if real in taken:
+            raise InputError(f"{out}: {flag} is {taken[real]} too; give each output its own "
+                             "name (nothing was written).")
+        taken[real] = f"the {flag} output"
+        if flag.startswith("--vtk's"):
+            continue
+        folder = os.path.dirname(os.path.abspath(out))
+        if os.path.isdir(out):
+            raise InputError(f"{out}: is a folder; give a file name.")
+        if not os.path.isdir(folder) or not os.access(folder, os.W_OK):
+            raise InputError(f"{out}: cannot write to folder {folder}.")
+    return ext
+
+
+#: Model sizes (bounding-box diagonal, mm) outside which millimetres are unlikely: a part
+#: under 20 mm across is more likely metres or inches, one over 100 m more likely microns.
+_LIKELY_MM = (20.0, 1e5)
+
+
+def _check_units(args, diagonal):
+    """Warn, in one line, when the model's size makes the declared mm unlikely (FE files
+    rarely carry a unit, and STEP needs one)."""
+    if args.units != "mm" or not diagonal or _LIKELY_MM[0] <= diagonal <= _LIKELY_MM[1]:
+        return
+    hint = ("if its coordinates are in metres or inches, pass --units m or --units in"
+            if diagonal < _LIKELY_MM[0] else
+            "if its coordinates are in another unit, rescale them or pass --units")
+    warnings.warn(f"{args.input}: the model is {diagonal:.3g} across and is written as "
+                  f"millimetres (--units mm, the default); {hint}.", MeshcadWarning)
+
+
+def _run(args, written, progress):
+    from .pipeline import reconstruct
+
+    ext = _check_outputs(args)
+    rec = reconstruct(args.input, displacement=args.displacement, scale=args.scale,
+                      step=args.step, progress=lambda f, m="": progress(0.8 * f, m),
+                      **given_options(args))
+    _check_units(args, rec.mesh.diagonal)
+    if ext in (".step", ".stp"):
+        progress(0.85, "B-rep")
+        rec.build_brep()
+        progress(0.95, "STEP")
+        rec.write_step(args.output, schema=args.schema, units=args.units)
+    else:
+        rec.write_vtk(args.output)
+    written.append(args.output)
+    if args.vtk:
+        if args.vtk.lower().endswith(".vtm"):
+            rec.write_vtm(args.vtk)
+        else:
+            rec.write_vtk(args.vtk)
+        written.append(args.vtk)
+    if args.report:
+        rec.write_report(args.report)
+        written.append(args.report)
+    progress(1.0, "done")
+    return rec
+
+
 def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -184,51 +268,33 @@ def main(argv=None):
         return EXIT_INPUT
     if args.command == "paraview-setup":
         return _paraview_setup(args)
-    from .pipeline import reconstruct
 
     written = []
-    try:
-        ext = os.path.splitext(args.output)[1].lower()
-        if ext not in (".step", ".stp", ".vtu", ".vtk"):
-            raise InputError(f"{args.output}: output must be .step, .stp, .vtu or .vtk.")
-        if args.vtk and os.path.splitext(args.vtk)[1].lower() not in (".vtm", ".vtu", ".vtk"):
-            raise InputError(f"{args.vtk}: --vtk must be .vtm, .vtu or .vtk.")
-        for out in (args.output, args.report, args.vtk):
-            if out:
-                folder = os.path.dirname(os.path.abspath(out))
-                if os.path.isdir(out):
-                    raise InputError(f"{out}: is a folder; give a file name.")
-                if not os.path.isdir(folder) or not os.access(folder, os.W_OK):
-                    raise InputError(f"{out}: cannot write to folder {folder}.")
-        progress = _Progress()
-        rec = reconstruct(args.input, displacement=args.displacement, scale=args.scale,
-                          step=args.step, progress=lambda f, m="": progress(0.8 * f, m),
-                          **given_options(args))
-        if ext in (".step", ".stp"):
-            progress(0.85, "B-rep")
-            rec.build_brep()
-            progress(0.95, "STEP")
-            rec.write_step(args.output, schema=args.schema, units=args.units)
-        else:
-            rec.write_vtk(args.output)
-        written.append(args.output)
-        if args.vtk:
-            if args.vtk.lower().endswith(".vtm"):
-                rec.write_vtm(args.vtk)
-            else:
-                rec.write_vtk(args.vtk)
-            written.append(args.vtk)
-        if args.report:
-            rec.write_report(args.report)
-            written.append(args.report)
-        progress(1.0, "done")
-    except MeshcadError as exc:
+    progress = _Progress()
+    failure, about_file = None, True
+    # Warnings are held back: one line each after a run that wrote something; an error
+    # is then the only line on stderr.
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("default", MeshcadWarning)
+        try:
+            rec = _run(args, written, progress)
+        except MeshcadError as exc:
+            failure, about_file = _one_line(exc), not isinstance(exc, InputError)
+        except (OSError, MemoryError, RecursionError) as exc:
+            failure = _one_line(f"{type(exc).__name__}: {exc}")
+        except KeyboardInterrupt:
+            failure = "interrupted"
+    if failure is not None:
         # All or nothing: no output left behind without the rest.
         for out in written:
             if os.path.isfile(out):
                 os.unlink(out)
-        print(f"meshcad: error: {exc}", file=sys.stderr)
-        return EXIT_INPUT
+        if about_file and args.input not in failure:  # an option's error names no file
+            failure = f"{args.input}: {failure}"
+        print(f"meshcad: error: {failure}", file=sys.stderr)
+        return EXIT_INTERRUPTED if failure.endswith(": interrupted") else EXIT_INPUT
+    for w in caught:
+        print(f"meshcad: warning: {_one_line(w.message)}", file=sys.stderr)
     print(_summary(rec, args.output))
     return EXIT_PARTIAL if rec.failed else EXIT_OK
 

@@ -72,6 +72,7 @@ class Reconstruction(Model):
             "input": os.path.basename(self.mesh.source) if self.mesh.source else "",
             "displacement": self.mesh.displacement,
             "scale": self.mesh.scale,
+            "units": getattr(self, "units", None),
             "options": self.options.as_dict(),
             "model": {
                 **self._model(),
@@ -132,6 +133,7 @@ class Reconstruction(Model):
         if self.brep is None:
             self.build_brep()
         self.step = write_step(self, self.brep, path, schema=schema, units=units)
+        self.units = units
         return self.step
 
     def to_vtk(self, *, samples=None):

@@ -189,3 +189,72 @@ def test_a_failing_face_gives_exit_3_and_the_rest(box_vtu, tmp_path, capsys, mon
     assert len(failed) == 1 and "synthetic failure" in failed[0]["reason"]
     assert report["model"]["faces_ok"] == 5 and out.exists()
     assert "FAILED" in stdout
+
+
+@pytest.mark.parametrize("case", ["output-is-input", "report-is-input", "report-is-output",
+                                  "vtk-is-output", "vtm-folder-is-report"])
+def test_outputs_that_collide_are_refused_before_any_work(case, box_vtu, tmp_path, capsys):
+    step, report, vtm = tmp_path / "out.step", tmp_path / "r.json", tmp_path / "faces.vtm"
+    args = {"output-is-input": ["-o", box_vtu.with_suffix(".vtu")],
+            "report-is-input": ["-o", step, "--report", box_vtu],
+            "report-is-output": ["-o", step, "--report", step],
+            "vtk-is-output": ["-o", tmp_path / "o.vtu", "--vtk", tmp_path / "o.vtu"],
+            "vtm-folder-is-report": ["-o", step, "--vtk", vtm, "--report", tmp_path / "faces"],
+            }[case]
+    before = box_vtu.read_bytes()
+    code, out, err = run(["reconstruct", box_vtu, *args], capsys)
+    assert code == 2 and out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("meshcad: error:") and "too" in lines[0]
+    assert box_vtu.read_bytes() == before
+    assert not step.exists() and not report.exists() and not vtm.exists()
+
+
+def test_warnings_are_one_line_each_after_the_run(tmp_path, capsys):
+    # No displacement field: a warning naming the file, no source line, no install path.
+    pts, tets, _ = box_mesh()
+    src = tmp_path / "plain.vtu"
+    meshio.write(src, meshio.Mesh(pts, [("tetra", tets)]))
+    code, out, err = run(["reconstruct", src, "-o", tmp_path / "o.vtu"], capsys)
+    assert code == 0
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert lines and all(ln.startswith("meshcad: warning: ") for ln in lines)
+    assert any(str(src) in ln and "no displacement field" in ln for ln in lines)
+    assert "MeshcadWarning" not in err and "site-packages" not in err and ".py:" not in err
+
+
+def test_an_error_is_the_only_line_even_after_warnings(tmp_path, capsys, monkeypatch):
+    # The read warns (no displacement field), then the B-rep fails: one line, naming the
+    # file, and nothing written.
+    from meshcad_vtk.errors import KernelError
+    from meshcad_vtk.pipeline import Reconstruction
+
+    def fail(self):
+        raise KernelError("no face could be built (6 failed; the commonest reason: x).")
+
+    monkeypatch.setattr(Reconstruction, "build_brep", fail)
+    pts, tets, _ = box_mesh()
+    src = tmp_path / "plain.vtu"
+    meshio.write(src, meshio.Mesh(pts, [("tetra", tets)]))
+    out = tmp_path / "o.step"
+    code, _, err = run(["reconstruct", src, "-o", out], capsys)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert lines == [f"meshcad: error: {src}: no face could be built (6 failed; the commonest "
+                     "reason: x)."]
+    assert not out.exists()
+
+
+def test_a_model_small_for_millimetres_is_warned_and_units_are_reported(box_vtu, tmp_path,
+                                                                        capsys):
+    # The box (deformed) is 2.5 across: a part in metres written as mm would be that small.
+    out, report = tmp_path / "o.step", tmp_path / "r.json"
+    code, _, err = run(["reconstruct", box_vtu, "-o", out, "--report", report], capsys)
+    assert code == 0
+    warned = [ln for ln in err.splitlines() if "--units m" in ln]
+    assert len(warned) == 1 and str(box_vtu) in warned[0] and "2.5 across" in warned[0]
+    assert json.loads(report.read_text())["units"] == "mm"
+    code, _, err = run(["reconstruct", box_vtu, "-o", out, "--report", report, "--units", "m"],
+                       capsys)
+    assert code == 0 and "--units" not in err
+    assert json.loads(report.read_text())["units"] == "m"

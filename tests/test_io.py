@@ -285,7 +285,11 @@ def _vtu(tmp_path, point_data, points=P):
     return path
 
 
-@pytest.mark.parametrize("name", ["U", "u", "displacement", "Displacement", "DISP", "disp"])
+@pytest.mark.parametrize("name", [
+    "U", "u", "displacement", "Displacement", "DISP", "disp",
+    # code_aster (result name padded to 8), OpenFOAM, FEniCS, Exodus stems, any case
+    "resu____DEPL", "result__DEPL", "RESU____DEPL", "DEPL", "D", "pointD", "Displacements",
+    "DISPLACEMENT", "displ", "DISPL"])
 def test_displacement_detected_by_name(tmp_path, name):
     mesh = read_fe(_vtu(tmp_path, {name: U, "T": T}))
     assert mesh.displacement == name
@@ -296,6 +300,19 @@ def test_displacement_detected_by_name(tmp_path, name):
 def test_detection_ignores_fields_that_are_not_vectors(tmp_path):
     mesh = read_fe(_vtu(tmp_path, {"u": T, "U": U}))  # scalar 'u' is not a displacement
     assert mesh.displacement == "U"
+
+
+@pytest.mark.parametrize("name", ["resu___DEPL", "stress", "DEPLACEMENT", "Ux", "velocity"])
+def test_names_that_are_no_displacement(tmp_path, name):
+    with pytest.warns(MeshcadWarning, match="no displacement field"):
+        mesh = read_fe(_vtu(tmp_path, {name: U}))
+    assert mesh.displacement is None
+
+
+def test_one_field_under_two_names_is_one_candidate(tmp_path):
+    # OpenFOAM's foamToVTK writes the displacement as D and as pointD.
+    mesh = read_fe(_vtu(tmp_path, {"D": U, "pointD": U.copy()}))
+    assert mesh.displacement == "D"
 
 
 def test_named_displacement(tmp_path):
@@ -492,7 +509,10 @@ def test_truncated_file(tmp_path, fmt):
     with pytest.raises(MeshReadError) as info:
         quiet_read(path)
     _assert_names_file(info, path)
-    assert info.value.__cause__ is not None  # meshio's own error, chained
+    if fmt == "abaqus":  # a short node line is legal: the cut itself is what tells
+        assert "truncated" in str(info.value)
+    else:
+        assert info.value.__cause__ is not None  # meshio's own error, chained
 
 
 def test_truncated_time_series(tmp_path):
@@ -883,3 +903,91 @@ def test_sample_gmsh_files_read_without_warnings(path):
         warnings.simplefilter("error")
         mesh = read_fe(path)
     assert mesh.cell_sets and not any(k.startswith("gmsh:") for k in mesh.cell_sets)
+
+
+# ---------------------------------------------------------------- what solvers write
+
+def test_rmed_reads_as_med(tmp_path):
+    # code_aster names its MED results .rmed (and .res.med, whose suffix is .med).
+    med, _ = write_fixture(tmp_path, "med")
+    rmed = tmp_path / "result.rmed"
+    rmed.write_bytes(med.read_bytes())
+    a, b = read_fe(med), read_fe(rmed)
+    np.testing.assert_array_equal(a.points, b.points)
+    assert a.displacement == b.displacement == "U"
+    assert ".rmed" in SUPPORTED_EXTENSIONS
+
+
+def test_abaqus_nodes_with_two_coordinates_lie_at_z_zero(tmp_path):
+    # Abaqus and ccx read a missing z (or y) as 0; blank fields are 0 too.
+    path = tmp_path / "plane.inp"
+    path.write_text("*NODE, NSET=ALL\n1, 0.0, 0.0\n2, 1.0, 0.0\n3, 0.0, 1.0,\n"
+                    "4, 0.0, 0.0, 1.0\n5, 1.0,, 1.0\n6, 2.0\n"
+                    "7, 1.0, 1.0, 1.0, 0.0, 0.0, 1.0\n"  # a shell node's normal after z
+                    "*element, type=C3D4, elset=E\n1, 1, 2, 3, 4\n2, 2, 5, 3, 4\n"
+                    "3, 2, 6, 5, 4\n4, 5, 7, 3, 4\n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MeshcadWarning)
+        mesh = read_fe(path)
+    np.testing.assert_array_equal(mesh.points, [[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1],
+                                                [1, 0, 1], [2, 0, 0], [1, 1, 1]])
+
+
+GMSH41_PARTIAL = """$MeshFormat
+4.1 0 8
+$EndMeshFormat
+$PhysicalNames
+1
+2 7 "top"
+$EndPhysicalNames
+$Entities
+0 0 2 1
+1 0 0 0 1 1 1 1 7 0
+2 0 0 0 1 1 1 0 0
+1 0 0 0 1 1 1 0 2 1 2
+$EndEntities
+$Nodes
+1 4 1 4
+3 1 0 4
+1
+2
+3
+4
+0 0 0
+1 0 0
+0 1 0
+0 0 1
+$EndNodes
+$Elements
+3 5 1 5
+2 1 2 2
+1 1 3 2
+2 1 2 4
+2 2 2 2
+3 1 4 3
+4 2 3 4
+3 1 4 1
+5 1 2 3 4
+$EndElements
+"""
+
+
+def test_gmsh41_with_physical_tags_on_some_entities_only(tmp_path):
+    # What gmsh -save_all writes with physical groups on some faces: meshio refuses its own
+    # cell data ("Incompatible cell data 'gmsh:physical'"); every block is read, the
+    # untagged ones at -1.
+    path = tmp_path / "partial.msh"
+    path.write_text(GMSH41_PARTIAL)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MeshcadWarning)
+        mesh = read_fe(path)
+    assert len(mesh.cells["tetra"]) == 1 and len(mesh.cells["triangle"]) == 4
+    np.testing.assert_array_equal(mesh.cell_data["gmsh:physical"]["triangle"], [7, 7, -1, -1])
+    np.testing.assert_array_equal(mesh.cell_data["gmsh:geometrical"]["triangle"], [1, 1, 2, 2])
+    # A file whose entities carry no physical tag at all reads as meshio reads it.
+    import meshio
+
+    bare = tmp_path / "bare.msh"
+    bare.write_text(GMSH41_PARTIAL.replace("1 0 0 0 1 1 1 1 7 0", "1 0 0 0 1 1 1 0 0"))
+    assert "gmsh:physical" not in read_fe(bare).cell_data
+    assert "gmsh:physical" not in meshio.read(bare).cell_data

@@ -109,7 +109,7 @@ def write_step(shape, path, *, names=None, schema="ap214", units="mm", source=""
         status = writer.Write(tmp)
         if status != IFSelect_RetDone:
             raise KernelError(f"{path}: writing STEP failed (status {status}).")
-        back, named = read_step_faces(tmp)
+        back, named = read_step_faces(tmp, unit=units)
         got = count(back, "FACE")
         if got != n_faces:
             raise KernelError(f"{path}: wrote {n_faces} faces but OCCT reads back {got}.")
@@ -139,8 +139,12 @@ def _changed(names, named):
     return out
 
 
-def read_step_faces(path):
+def read_step_faces(path, *, unit=None):
     """The faces of a STEP file with their names, as OCCT's XCAF reader gives them.
+
+    ``unit`` (a key of :data:`UNITS`): the length unit to read the coordinates in. OCCT
+    converts the file's unit to its session's (millimetres unless set), so a file written
+    in metres reads back 1000 times larger unless it is read in metres.
 
     Returns
     -------
@@ -164,11 +168,18 @@ def read_step_faces(path):
     reader = STEPCAFControl_Reader()
     Interface_Static.SetIVal_s("read.stepcaf.subshapes.name", 1)
     reader.SetNameMode(True)
-    if reader.ReadFile(os.fspath(path)) != IFSelect_RetDone:
-        raise KernelError(f"{path}: OCCT could not read the STEP file.")
-    doc = TDocStd_Document(TCollection_ExtendedString("MDTV-XCAF"))
-    if not reader.Transfer(doc):
-        raise KernelError(f"{path}: the STEP file holds no shape OCCT can transfer.")
+    session = Interface_Static.CVal_s("xstep.cascade.unit")
+    if unit is not None:
+        Interface_Static.SetCVal_s("xstep.cascade.unit", UNITS[unit])
+    try:
+        if reader.ReadFile(os.fspath(path)) != IFSelect_RetDone:
+            raise KernelError(f"{path}: OCCT could not read the STEP file.")
+        doc = TDocStd_Document(TCollection_ExtendedString("MDTV-XCAF"))
+        if not reader.Transfer(doc):
+            raise KernelError(f"{path}: the STEP file holds no shape OCCT can transfer.")
+    finally:
+        if unit is not None and session:
+            Interface_Static.SetCVal_s("xstep.cascade.unit", session)
     tool = XCAFDoc_DocumentTool.ShapeTool_s(doc.Main())
     roots = TDF_LabelSequence()
     tool.GetFreeShapes(roots)

@@ -138,6 +138,44 @@ def _sections(lines: list):
             start = i
 
 
+def _node_xyz(data: list, path: Path) -> list:
+    """``*NODE`` data lines as ``label, x, y, z``: Abaqus (and ccx) read a missing y or z
+    as 0, so a 2-D model's ``label, x, y`` lines are a plane at z = 0; blank fields are 0
+    and a trailing comma ends the line; a shell node's normal after z is dropped. meshio's
+    reader needs exactly the three coordinates.
+    Lines of the common shapes are mended as arrays; only odd ones one by one."""
+    if not data:
+        return data
+    lines = np.array(data, dtype=str)
+    squeezed = np.char.replace(lines, " ", "")
+    commas = np.char.count(squeezed, ",")
+    odd = (np.char.find(squeezed, ",,") >= 0) | np.char.endswith(squeezed, ",") \
+        | np.char.startswith(squeezed, ",")
+    lines = np.where(~odd & (commas == 2), np.char.add(lines, ", 0"), lines)
+    lines = np.where(~odd & (commas == 1), np.char.add(lines, ", 0, 0"), lines)
+    out = lines.tolist()
+    # Odd: blank fields, no coordinate, or a shell node's normal after its z (dropped).
+    for k in np.flatnonzero(odd | (commas < 1) | (commas > 3)).tolist():  # (few)
+        fields = [f.strip() for f in data[k].split(",")]
+        while len(fields) > 1 and not fields[-1]:
+            fields.pop()
+        if not fields[0] or len(fields) < 2:
+            raise MeshReadError(f"{path}: a *NODE line has no node label and coordinates: "
+                                f"{data[k]!r}")
+        coords = [f or "0" for f in fields[1:4]] + ["0"] * (4 - len(fields))
+        out[k] = ", ".join([fields[0]] + coords)
+    return out
+
+
+def _ends_with_newline(path: Path) -> bool:
+    with open(path, "rb") as fh:
+        fh.seek(0, 2)
+        if fh.tell() == 0:
+            return True
+        fh.seek(-1, 2)
+        return fh.read(1) in (b"\n", b"\r")
+
+
 def _count_records(data: list) -> int:
     """Element records in data lines; a line ending in a comma continues on the next."""
     return sum(1 for k, line in enumerate(data) if k == 0 or not data[k - 1].endswith(","))
@@ -254,9 +292,17 @@ def read(path: Path):
     node_lines, blocks, saw_node = [], [], False
     dropped = Counter()
     sets = _Sets()
-    for name, params, data in _sections(_lines(path)):
+    sections = list(_sections(_lines(path)))
+    if sections and sections[-1][0] in ("NODE", "ELEMENT") and sections[-1][2] \
+            and not _ends_with_newline(path):
+        # A short node line is legal (missing coordinates are 0), so a deck cut inside
+        # one would read as a smaller mesh: a data line the file stops in is a cut.
+        raise MeshReadError(
+            f"{path}: the file ends inside a line of its last *{sections[-1][0]} block; it "
+            "is truncated")
+    for name, params, data in sections:
         if name == "NODE":
-            node_lines.extend(data)
+            node_lines.extend(_node_xyz(data, path))
             saw_node = True
         elif name == "ELEMENT":
             etype = params.get("TYPE")

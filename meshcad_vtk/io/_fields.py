@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numbers
+import re
 import warnings
 
 import numpy as np
@@ -12,9 +13,23 @@ from ..errors import FieldError, InputError, MeshcadWarning
 #: The ``displacement`` that asks for none: the coordinates as they are (None detects one).
 NO_DISPLACEMENT = "none"
 
-#: Point-field names detected as a displacement when none is named (in this order).
-DISPLACEMENT_NAMES = ("U", "u", "displacement", "Displacement", "DISPLACEMENT", "DISP", "disp",
-                      "DISPL", "displ")
+#: Point-field names detected as a displacement when none is named, in any case, as solvers
+#: write them: ``U`` (CalculiX, ccx2paraview, Abaqus, FEniCS), ``D`` and ``pointD``
+#: (OpenFOAM's solidDisplacementFoam), ``displacement``/``Displacement(s)`` (Elmer, FEniCS,
+#: dolfinx), ``disp``, ``displ`` and ``displacement`` (Exodus writers such as MOOSE, their
+#: ``_x``/``_y``/``_z`` components joined), ``DEPL``; and code_aster's result name padded to
+#: eight characters before ``DEPL`` (``resu____DEPL``, ``result__DEPL``).
+DISPLACEMENT_NAMES = ("U", "D", "pointD", "displacement", "displacements", "DISP", "DISPL",
+                      "DEPL")
+_FOLDED = {n.casefold() for n in DISPLACEMENT_NAMES}
+_CODE_ASTER = re.compile(r"[A-Za-z0-9_]{8}DEPL", re.IGNORECASE)
+
+
+def is_displacement_name(name) -> bool:
+    """Whether a point field's name is one of :data:`DISPLACEMENT_NAMES` (any case) or
+    code_aster's ``<name padded to 8>DEPL``."""
+    name = str(name)
+    return name.casefold() in _FOLDED or _CODE_ASTER.fullmatch(name) is not None
 
 
 def check_scale(scale) -> float:
@@ -46,6 +61,11 @@ def _as_vectors(values) -> np.ndarray | None:
     return arr
 
 
+def _same(a, b) -> bool:
+    a, b = np.asarray(a), np.asarray(b)
+    return a.shape == b.shape and bool(np.array_equal(a, b))
+
+
 def pick_displacement(point_data: dict, name: str | None, source):
     """The displacement field: the one named, else (None) the one detected, else none;
     :data:`NO_DISPLACEMENT` asks for none.
@@ -67,8 +87,11 @@ def pick_displacement(point_data: dict, name: str | None, source):
             )
         candidates = [name]
     else:
-        candidates = [k for k in DISPLACEMENT_NAMES if k in point_data
+        candidates = [k for k in point_data if is_displacement_name(k)
                       and _as_vectors(point_data[k]) is not None]
+        # The same values under two names (OpenFOAM's D beside pointD) are one field.
+        candidates = [k for i, k in enumerate(candidates)
+                      if not any(_same(point_data[k], point_data[j]) for j in candidates[:i])]
         if len(candidates) > 1:
             raise FieldError(
                 f"{source}: several point fields look like a displacement: "
@@ -78,7 +101,8 @@ def pick_displacement(point_data: dict, name: str | None, source):
         if not candidates:
             warnings.warn(
                 f"{source}: no displacement field found (looked for a 3-component point "
-                f"field named {', '.join(DISPLACEMENT_NAMES)}; point fields in the file: "
+                f"field named {', '.join(DISPLACEMENT_NAMES)} in any case, or code_aster's "
+                f"<result>DEPL; point fields in the file: "
                 f"{_names(point_data)}); using the coordinates as they are. Pass "
                 "displacement=<name> if the file holds one.",
                 MeshcadWarning,

@@ -27,6 +27,7 @@ FORMATS = {
     ".msh": ("gmsh", "gmsh"),
     ".inp": ("Abaqus", "abaqus"),
     ".med": ("MED", "med"),
+    ".rmed": ("MED", "med"),  # code_aster's results
     ".xdmf": ("XDMF", "xdmf"),
     ".xmf": ("XDMF", "xdmf"),
 }
@@ -96,6 +97,36 @@ def raw_from_cells(points, cells, point_data, cell_data, cell_sets=None, field_d
 
 
 @contextmanager
+def _untagged_entities_as_minus_one():
+    """gmsh 4.1 files where only some entities carry a physical tag (``-save_all``, or a
+    model with physical groups on some faces only): meshio lists the tags of the tagged
+    blocks only and then refuses its own cell data ("Incompatible cell data
+    'gmsh:physical'"). While reading, an entity without a physical tag gets -1 when
+    another entity of the file has one, so every block keeps its cells and the untagged
+    ones are segmented as untagged (negative tags). Reaches into meshio's gmsh 4.1 module
+    (the same function in meshio 5.0 to 5.3); without it the read is unchanged."""
+    try:
+        from meshio.gmsh import _gmsh41
+        original = _gmsh41._read_entities
+    except (ImportError, AttributeError):
+        yield
+        return
+
+    def read_entities(*args, **kwargs):
+        physical, bounding = original(*args, **kwargs)
+        if any(tags for by_dim in physical for tags in by_dim.values()):
+            physical = tuple({tag: (list(tags) if len(tags) else [-1])
+                              for tag, tags in by_dim.items()} for by_dim in physical)
+        return physical, bounding
+
+    _gmsh41._read_entities = read_entities
+    try:
+        yield
+    finally:
+        _gmsh41._read_entities = original
+
+
+@contextmanager
 def meshio_errors(path: Path, fmt: str, what: str = "file"):
     """Every failure inside meshio as a :class:`MeshReadError` naming the file (the
     original chained); ours pass through."""
@@ -129,6 +160,10 @@ def read_meshio(path: Path) -> RawMesh:
     with meshio_errors(path, fmt):
         if module == "abaqus":
             mesh, cell_sets, notes = _abaqus.read(path)
+        elif module == "gmsh":
+            with _untagged_entities_as_minus_one():
+                mesh = meshio.gmsh.read(str(path))
+            cell_sets = mesh.cell_sets
         else:
             mesh = getattr(meshio, module).read(str(path))
             cell_sets = mesh.cell_sets

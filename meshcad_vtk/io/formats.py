@@ -160,7 +160,7 @@ def _read_frd(path, step):
 
 _MESHIO = {".vtu": ("VTU", _vtu_fields), ".vtk": ("legacy VTK", _fields_by_reading),
            ".msh": ("gmsh", _msh_fields), ".inp": ("Abaqus", _inp_fields),
-           ".med": ("MED", _fields_by_reading)}
+           ".med": ("MED", _fields_by_reading), ".rmed": ("MED", _fields_by_reading)}
 
 #: File suffix -> Format.
 FORMATS = {ext: Format(name, _read_single, _no_times, fields)
