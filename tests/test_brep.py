@@ -78,6 +78,31 @@ def test_schema_and_units(tmp_path):
     assert not re.search(r"SI_UNIT\(\.MILLI\.,\.METRE\.\)", text)
 
 
+def test_schema_and_units_in_a_fresh_process(tmp_path):
+    # OCCT registers the STEP settings when its controller starts: set before that (the
+    # first write of a process), they were dropped, and the file was mm and AP214.
+    import subprocess
+    import sys
+
+    out = tmp_path / "fresh.step"
+    run = subprocess.run([sys.executable, "-m", "meshcad_vtk.cli", "reconstruct",
+                          os.path.join(DATA, "block_hole_ccx.frd"), "-o", str(out),
+                          "--units", "m", "--schema", "ap242"], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    text = out.read_text(errors="replace")
+    assert "AP242" in text.upper() and re.search(r"SI_UNIT\(\$,\.METRE\.\)", text)
+
+
+def test_units_in_any_order_in_one_process_and_in_the_report(tmp_path):
+    # The STEP read-back check reads in the unit written: after a mm write, an m write in
+    # the same process read back 1000 times larger and failed every face's area check.
+    rec = reconstruct(os.path.join(DATA, "block_hole_ccx.frd"))
+    for units in ("mm", "m", "in", "mm"):
+        out = rec.write_step(tmp_path / f"{units}.step", units=units)
+        assert not out["changed"], units
+        assert rec.report()["units"] == units
+
+
 def test_cli_step_vtm_report_and_jobs_give_the_same_geometry(tmp_path):
     src = os.path.join(DATA, "block_hole_ccx.frd")
     outs = {}

@@ -245,16 +245,12 @@ def test_an_error_is_the_only_line_even_after_warnings(tmp_path, capsys, monkeyp
     assert not out.exists()
 
 
-def test_a_model_small_for_millimetres_is_warned_and_units_are_reported(box_vtu, tmp_path,
-                                                                        capsys):
+def test_a_model_small_for_millimetres_is_warned(box_vtu, tmp_path, capsys):
     # The box (deformed) is 2.5 across: a part in metres written as mm would be that small.
-    out, report = tmp_path / "o.step", tmp_path / "r.json"
-    code, _, err = run(["reconstruct", box_vtu, "-o", out, "--report", report], capsys)
+    code, _, err = run(["reconstruct", box_vtu, "-o", tmp_path / "o.vtu"], capsys)
     assert code == 0
     warned = [ln for ln in err.splitlines() if "--units m" in ln]
     assert len(warned) == 1 and str(box_vtu) in warned[0] and "2.5 across" in warned[0]
-    assert json.loads(report.read_text())["units"] == "mm"
-    code, _, err = run(["reconstruct", box_vtu, "-o", out, "--report", report, "--units", "m"],
+    code, _, err = run(["reconstruct", box_vtu, "-o", tmp_path / "o.vtu", "--units", "m"],
                        capsys)
     assert code == 0 and "--units" not in err
-    assert json.loads(report.read_text())["units"] == "m"

@@ -62,7 +62,7 @@ def write_step(shape, path, *, names=None, schema="ap214", units="mm", source=""
     from OCP.IFSelect import IFSelect_RetDone
     from OCP.Interface import Interface_Static
     from OCP.STEPCAFControl import STEPCAFControl_Writer
-    from OCP.STEPControl import STEPControl_AsIs
+    from OCP.STEPControl import STEPControl_AsIs, STEPControl_Controller
     from OCP.TCollection import TCollection_ExtendedString, TCollection_HAsciiString
     from OCP.TDataStd import TDataStd_Name
     from OCP.TDocStd import TDocStd_Document
@@ -91,10 +91,15 @@ def write_step(shape, path, *, names=None, schema="ap214", units="mm", source=""
         if sub is None or sub.IsNull():
             raise KernelError(f"{path}: face {name!r} is not part of the shape to write.")
         TDataStd_Name.Set_s(sub, TCollection_ExtendedString(str(name)))
-    Interface_Static.SetCVal_s("write.step.schema", SCHEMAS[schema])
-    Interface_Static.SetCVal_s("write.step.unit", UNITS[units])
+    # The STEP controller registers these settings: before it is initialised (in a fresh
+    # process) they do not exist and are dropped, so the file came out mm and AP214
+    # whatever was asked. The writer takes the schema when it is created: set them first.
+    if not STEPControl_Controller.Init_s():
+        raise KernelError("OCCT's STEP controller did not initialise.")
+    for key, value in (("write.step.schema", SCHEMAS[schema]), ("write.step.unit", UNITS[units])):
+        if not Interface_Static.SetCVal_s(key, value) or Interface_Static.CVal_s(key) != value:
+            raise KernelError(f"this OCCT does not take {key} = {value}.")
     writer = STEPCAFControl_Writer()
-    # Registered by the writer's controller: set after creating it.
     if not Interface_Static.SetIVal_s("write.stepcaf.subshapes.name", 1):
         raise KernelError("this OCCT cannot write face names (write.stepcaf.subshapes.name).")
     writer.SetNameMode(True)
