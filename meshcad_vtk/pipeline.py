@@ -94,11 +94,13 @@ class Reconstruction(Model):
         reads it back, when one was written), volume."""
         b = self.brep
         if b is None:
-            return {"valid": None, "solids": None, "shells": None, "faces": len(self.faces),
+            return {"valid": None, "solids": None, "shells": None, "cavities": None,
+                    "faces": len(self.faces),
                     "max_edge_tolerance": None, "max_edge_tolerance_rel": None,
                     "volume": None, "mesh_volume": mesh_volume(self.faces)}
         tol = self.step["max_edge_tolerance"] if self.step else b.max_edge_tolerance
-        return {"valid": b.valid, "solids": b.solids, "shells": b.shells, "faces": b.faces,
+        return {"valid": b.valid, "solids": b.solids, "shells": b.shells,
+                "cavities": b.cavities, "faces": b.faces,
                 "max_edge_tolerance": tol,
                 "max_edge_tolerance_rel": tol / self.mesh.diagonal if self.mesh.diagonal else None,
                 "volume": b.volume, "mesh_volume": mesh_volume(self.faces),

@@ -489,3 +489,58 @@ def test_a_trimmed_face_reaching_beyond_its_mesh_is_blamed():
     f.face = replace(f.face, triangles=f.face.triangles[keep])
     problems = _check_reach(rec, brep, [f], rec.chains)
     assert len(problems) == 1 and f.status == "failed" and "reaches" in f.reason
+
+
+def _kuhn_block(n, lo, hi):
+    """Conforming tetrahedra of an n[0] x n[1] x n[2] grid of cubes over [lo, hi]: points,
+    tets, and each tet's cube index (i, j, k)."""
+    g = [np.linspace(lo[d], hi[d], n[d] + 1) for d in range(3)]
+    x, y, z = np.meshgrid(*g, indexing="ij")
+    pts = np.column_stack([x.ravel(), y.ravel(), z.ravel()])
+    idx = np.arange(len(pts)).reshape(n[0] + 1, n[1] + 1, n[2] + 1)
+    c = np.stack([idx[:-1, :-1, :-1], idx[1:, :-1, :-1], idx[1:, 1:, :-1], idx[:-1, 1:, :-1],
+                  idx[:-1, :-1, 1:], idx[1:, :-1, 1:], idx[1:, 1:, 1:], idx[:-1, 1:, 1:]],
+                 -1).reshape(-1, 8)
+    cube = np.stack(np.meshgrid(*[np.arange(k) for k in n], indexing="ij"), -1).reshape(-1, 3)
+    tets = np.concatenate([c[:, [0, 1, 2, 6]], c[:, [0, 2, 3, 6]], c[:, [0, 3, 7, 6]],
+                           c[:, [0, 7, 4, 6]], c[:, [0, 4, 5, 6]], c[:, [0, 5, 1, 6]]])
+    return pts, tets, np.tile(cube, (6, 1))
+
+
+@pytest.mark.parametrize("with_core", [False, True])
+def test_a_cavity_is_an_inner_shell_of_one_solid(tmp_path, with_core):
+    # A 6 x 4 x 4 block of 5 mm cubes with the middle 2 x 2 x 2 cubes left out (a void);
+    # with_core: a separately meshed block fills the void (nodes coincident, not shared),
+    # as an air box around a conductor.
+    import meshio
+
+    pts, tets, cube = _kuhn_block((6, 4, 4), (0, 0, 0), (30, 20, 20))
+    void = np.all((cube >= [2, 1, 1]) & (cube <= [3, 2, 2]), axis=1)
+    tets = tets[~void]
+    if with_core:
+        p2, t2, _ = _kuhn_block((2, 2, 2), (10, 5, 5), (20, 15, 15))
+        tets = np.vstack([tets, t2 + len(pts)])
+        pts = np.vstack([pts, p2])
+    src = tmp_path / "void.vtu"
+    meshio.write(src, meshio.Mesh(pts, [("tetra", tets)]))
+    rec = reconstruct(str(src), displacement="none")
+    b = rec.build_brep()
+    m = rec.report()["model"]
+    assert b.valid and m["cavities"] == 1 and m["shells"] == 0
+    assert m["solids"] == (2 if with_core else 1)
+    expect = 30 * 20 * 20 - (0 if with_core else 10 * 10 * 10)
+    assert abs(b.volume - expect) < 1e-4 * expect
+
+
+def test_a_box_a_billion_across_is_a_valid_solid(tmp_path):
+    # Vertex tolerances follow the model's size: at 1e9, OCCT's fixed 1e-7 is below the
+    # rounding of a curve's end, and MakeEdge failed on every edge.
+    import meshio
+
+    pts, tets, _ = _kuhn_block((4, 2, 2), (0, 0, 0), (2e9, 1e9, 1e9))
+    src = tmp_path / "huge.vtu"
+    meshio.write(src, meshio.Mesh(pts, [("tetra", tets)]))
+    rec = reconstruct(str(src), displacement="none")
+    b = rec.build_brep()
+    assert b.valid and b.solids == 1 and b.faces == 6 and not rec.failed
+    assert abs(b.volume - 2e27) < 1e-5 * 2e27

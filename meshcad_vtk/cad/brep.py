@@ -38,6 +38,8 @@ class BRep:
     shape : TopoDS_Shape
         A solid, a shell, a face, or a compound of those (one per body).
     solids, shells, faces : int
+    cavities : int
+        Inner shells of the solids (voids), counted apart from the solids.
     valid : bool
         ``BRepCheck_Analyzer`` on the whole shape.
     problems : list of str
@@ -58,6 +60,7 @@ class BRep:
     problems: list = field(default_factory=list)
     faces_built: dict = field(default_factory=dict)
     free_edges: int = 0
+    cavities: int = 0
 
 
 def _pnt(p):
@@ -162,6 +165,12 @@ def check_problems(shape):
     return sorted(found)
 
 
+#: A vertex's tolerance (at least OCCT's Precision::Confusion) relative to the B-rep
+#: precision (1e-7 of the diagonal): 1e-10 of the diagonal, float64 rounding (2e-16) with a
+#: margin of some 1e5 operations.
+VERTEX_ROUNDING = 1e-3
+
+
 class _Builder:
     def __init__(self, plan, precision):
         from OCP.BRep import BRep_Builder
@@ -177,9 +186,14 @@ class _Builder:
     def vertex(self, key, point):
         v = self.vertices.get(key)
         if v is None:
-            from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeVertex
+            from OCP.Precision import Precision
+            from OCP.TopoDS import TopoDS_Vertex
 
-            v = BRepBuilderAPI_MakeVertex(_pnt(point)).Vertex()
+            # OCCT's fixed 1e-7 is below float64's rounding on a part 1e9 across: the
+            # curve's end would miss its vertex (MakeEdge: DifferentsPointAndParameter).
+            v = TopoDS_Vertex()
+            self.bb.MakeVertex(v, _pnt(point), max(Precision.Confusion_s(),
+                                                   VERTEX_ROUNDING * self.precision))
             self.vertices[key] = v
         return v
 
@@ -558,6 +572,82 @@ def _own_shell(b, occ_face):
     return shell
 
 
+def _void_faces(items, built):
+    """The built faces of the mesh's void walls: the boundary components (bodies) whose
+    facets, oriented out of the material, enclose a negative volume (a cavity's wall faces
+    into the void). A separately meshed part filling the void has its own outward shell."""
+    signed = {}
+    for face, _, _ in items:  # loop over faces
+        c = face.points[face.triangles]
+        vol = float(np.einsum("ij,ij->i", c[:, 0], np.cross(c[:, 1], c[:, 2])).sum()) / 6.0
+        signed[face.body] = signed.get(face.body, 0.0) + vol
+    return [built[face.id].shape for face, _, _ in items
+            if signed[face.body] < 0 and built[face.id].shape is not None]
+
+
+def _nest_cavities(b, solids, void_faces):
+    """Each solid bounded by a void wall becomes an inner shell of the smallest other solid
+    that holds it: one solid with a cavity, not a solid of air beside a full one.
+
+    Returns
+    -------
+    solids : list of TopoDS_Solid
+    cavities : int
+    """
+    if not void_faces or len(solids) < 2:
+        return solids, 0
+    from OCP.BRepClass3d import BRepClass3d_SolidClassifier
+    from OCP.BRepLib import BRepLib
+    from OCP.TopAbs import TopAbs_FACE, TopAbs_IN, TopAbs_SHELL, TopAbs_VERTEX
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS, TopoDS_Solid
+    from OCP.BRep import BRep_Tool
+
+    def holds_void(solid):
+        exp = TopExp_Explorer(solid, TopAbs_FACE)
+        while exp.More():
+            if any(exp.Current().IsSame(f) for f in void_faces):
+                return True
+            exp.Next()
+        return False
+
+    def a_point(solid):
+        exp = TopExp_Explorer(solid, TopAbs_VERTEX)
+        return BRep_Tool.Pnt_s(TopoDS.Vertex_s(exp.Current()))
+
+    volumes = [shape_volume(s) for s in solids]
+    voids = [i for i, s in enumerate(solids) if holds_void(s)]
+    inner = {}
+    for i in voids:  # loop over cavities (a few)
+        p = a_point(solids[i])
+        hosts = []
+        for j, s in enumerate(solids):
+            if j == i or j in voids:
+                continue
+            cls = BRepClass3d_SolidClassifier(s, p, b.precision)
+            if cls.State() == TopAbs_IN:
+                hosts.append(j)
+        if hosts:
+            inner.setdefault(min(hosts, key=lambda j: volumes[j]), []).append(i)
+    out = []
+    for j, s in enumerate(solids):
+        if any(j in v for v in inner.values()):
+            continue
+        if j not in inner:
+            out.append(s)
+            continue
+        solid = TopoDS_Solid()
+        b.bb.MakeSolid(solid)
+        for k in [j] + inner[j]:
+            exp = TopExp_Explorer(solids[k], TopAbs_SHELL)
+            shell = TopoDS.Shell_s(exp.Current())
+            b.bb.Add(solid, shell if k == j else shell.Reversed())
+        if not BRepLib.OrientClosedSolid_s(solid):
+            raise KernelError("a solid with a cavity does not bound a volume (OrientClosedSolid).")
+        out.append(solid)
+    return out, sum(len(v) for v in inner.values())
+
+
 def build_brep(items, plan, *, precision):
     """Trimmed faces on shared edges, sewn into shells and solids.
 
@@ -632,6 +722,7 @@ def build_brep(items, plan, *, precision):
             found.append(TopoDS.Shell_s(exp.Current()))
             exp.Next()
     parts = []
+    closed_solids = []
     for shell in found:
         closed = BRepLib.IsClosed_s(shell) if hasattr(BRepLib, "IsClosed_s") else shell.Closed()
         if closed:
@@ -641,12 +732,15 @@ def build_brep(items, plan, *, precision):
             solid = ms.Solid()
             if not BRepLib.OrientClosedSolid_s(solid):
                 raise KernelError("the closed shell does not bound a volume (OrientClosedSolid).")
-            volume += shape_volume(solid)
-            parts.append(solid)
-            solids += 1
+            closed_solids.append(solid)
         else:
             parts.append(shell)
             shells += 1
+    closed_solids, cavities = _nest_cavities(b, closed_solids, _void_faces(items, built))
+    for solid in closed_solids:
+        volume += shape_volume(solid)
+        solids += 1
+    parts = closed_solids + parts
     if not parts:  # lone faces: what sewing gave (a face, or a compound of faces)
         parts = [sewn]
     if sewn is not None and shells_in and len(found) == len(shells_in):
@@ -673,4 +767,4 @@ def build_brep(items, plan, *, precision):
                 valid=bool(valid), max_edge_tolerance=edge_tolerances(shape),
                 volume=volume if solids else None,
                 problems=[] if valid else check_problems(shape), faces_built=built,
-                free_edges=int(sew.NbFreeEdges()) if rest else 0)
+                free_edges=int(sew.NbFreeEdges()) if rest else 0, cavities=cavities)
