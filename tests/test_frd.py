@@ -105,3 +105,15 @@ def test_broken_files_raise_typed_errors(tmp_path, mangle, match):
     p.write_text(mangle(HEX + _step(1, 1.0, 0.1)))
     with pytest.raises(MeshReadError, match=match):
         read_fe(p)
+
+
+def test_a_disp_block_without_its_closing_line_is_an_error(tmp_path):
+    # The DISP block's -3 removed: its records would run on into the STRESS block's.
+    lines = (Path(__file__).resolve().parent.parent / "sample_data" /
+             "block_hole_ccx.frd").read_text().splitlines()
+    disp = next(i for i, ln in enumerate(lines) if ln.startswith(" -4  DISP"))
+    close = next(i for i in range(disp, len(lines)) if lines[i].startswith(" -3"))
+    p = tmp_path / "unclosed.frd"
+    p.write_text("\n".join(lines[:close] + lines[close + 1:]) + "\n")
+    with pytest.raises(MeshReadError, match=r"DISP block at line \d+ has no closing -3"):
+        read_fe(p)

@@ -49,8 +49,16 @@ def _fixed(lines, widths, path, what):
     return a
 
 
-def _blocks(lines):
-    """(kind, header line index, record lines) for each block, in file order."""
+def _opens_block(line):
+    return line[:6] in ("    2C", "    3C", "  100C") or line.startswith(" -4")
+
+
+def _blocks(lines, path=None):
+    """(kind, header line index, record lines) for each block, in file order, and whether
+    the last one is closed. A block that another block's header interrupts before its
+    ``-3`` (a step's ``100C``, a ``-4`` result header, a node or element block) is an
+    error: its records would run on into the next block's (a stress block read as the
+    displacement)."""
     out = []
     i, n = 0, len(lines)
     while i < n:
@@ -60,6 +68,12 @@ def _blocks(lines):
             kind = "nodes" if head == "    2C" else "elements" if head == "    3C" else "result"
             j = i + 1
             while j < n and not lines[j].startswith(" -3"):
+                if _opens_block(lines[j]):
+                    name = lines[i][5:11].strip() if kind == "result" else kind
+                    raise MeshReadError(
+                        f"{path}: the {name} block at line {i + 1} has no closing -3 line "
+                        f"before the next block (line {j + 1}); the file is corrupt or "
+                        "was cut and joined")
                 j += 1
             if j == n:
                 return out, False
@@ -96,7 +110,7 @@ def frd_times(path: Path) -> list:
     """The time of each DISP step of a .frd file, in file order (None where a step's
     ``100C`` line gives none). Reads the text only, not the mesh."""
     lines = _read_lines(path)
-    blocks, complete = _blocks(lines)
+    blocks, complete = _blocks(lines, path)
     if not complete:
         raise MeshReadError(f"{path}: truncated .frd (a block has no closing -3 line)")
     return [_step_time(lines, i) for kind, i, _ in blocks
@@ -107,7 +121,7 @@ def frd_fields(path: Path) -> dict:
     """The point fields :func:`read_frd` gives (``DISP``, 3 components, when the file has
     a DISP block), from the block headers: no values are parsed."""
     lines = _read_lines(path)
-    blocks, complete = _blocks(lines)
+    blocks, complete = _blocks(lines, path)
     if not complete:
         raise MeshReadError(f"{path}: truncated .frd (a block has no closing -3 line)")
     has = any(kind == "result" and lines[i][5:11].strip() == "DISP" for kind, i, _ in blocks)
@@ -129,7 +143,7 @@ def read_frd(path: Path, step=None) -> tuple[RawMesh, int]:
     RawMesh, and the number of DISP steps in the file.
     """
     lines = _read_lines(path)
-    blocks, complete = _blocks(lines)
+    blocks, complete = _blocks(lines, path)
     if not complete:
         raise MeshReadError(f"{path}: truncated .frd (a block has no closing -3 line)")
     nodes = [b for b in blocks if b[0] == "nodes"]
