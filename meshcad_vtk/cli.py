@@ -174,7 +174,7 @@ def _summary(rec, out):
     if m.get("valid") is not None:
         lines.append(f"B-rep: valid={m['valid']} solids={m['solids']} shells={m['shells']} "
                      f"faces={m['faces']} max edge tolerance={m['max_edge_tolerance']:.3g} "
-                     f"volume={m['volume'] if m['volume'] is None else round(m['volume'], 6)}")
+                     f"volume={m['volume'] if m['volume'] is None else format(m['volume'], '.7g')}")
     lines.append(f"wrote {out}")
     return "\n".join(lines)
 

@@ -544,3 +544,20 @@ def test_a_box_a_billion_across_is_a_valid_solid(tmp_path):
     b = rec.build_brep()
     assert b.valid and b.solids == 1 and b.faces == 6 and not rec.failed
     assert abs(b.volume - 2e27) < 1e-5 * 2e27
+
+
+def test_a_model_below_occts_precision_fails_with_a_reason_not_a_traceback(tmp_path, capsys):
+    # A box 5e-7 across: OCCT's fixed precision (1e-7) is no longer small against it.
+    import meshio
+
+    pts, tets, _ = _kuhn_block((4, 2, 2), (0, 0, 0), (4e-7, 2e-7, 2e-7))
+    src = tmp_path / "tiny.vtu"
+    meshio.write(src, meshio.Mesh(pts, [("tetra", tets)]))
+    code = main(["reconstruct", str(src), "-o", str(tmp_path / "tiny.step"),
+                 "--displacement", "none"])
+    out, err = capsys.readouterr()
+    assert code in (2, 3) and "Traceback" not in err
+    if code == 3:
+        assert "FAILED" in out and "valid=False" in out
+    else:
+        assert err.strip().splitlines()[-1].startswith("meshcad: error:")

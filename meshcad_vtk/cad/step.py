@@ -233,7 +233,13 @@ def triangulate_face(face, *, deflection, uv=False):
     from OCP.BRepMesh import BRepMesh_IncrementalMesh
     from OCP.TopLoc import TopLoc_Location
 
-    BRepMesh_IncrementalMesh(face, float(deflection), False, 0.1, False)
+    try:
+        BRepMesh_IncrementalMesh(face, float(deflection), False, 0.1, False)
+    except Exception as exc:  # OCCT's Standard_Failure (a deflection below its precision)
+        raise KernelError(f"BRepMesh could not triangulate the face at deflection "
+                          f"{float(deflection):.3g} ({type(exc).__name__}: {exc}); a model "
+                          "this small is below OCCT's precision: give its coordinates in a "
+                          "smaller unit") from exc
     loc = TopLoc_Location()
     tri = BRep_Tool.Triangulation_s(face, loc)
     if tri is None:
