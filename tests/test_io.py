@@ -309,6 +309,15 @@ def test_names_that_are_no_displacement(tmp_path, name):
     assert mesh.displacement is None
 
 
+@pytest.mark.parametrize("width", [4, 6])
+def test_a_wide_field_named_like_a_displacement_is_an_error_that_names_it(tmp_path, width):
+    path = _vtu(tmp_path, {"resu____DEPL": np.ones((len(P), width))})
+    with pytest.raises(FieldError, match=f"'resu____DEPL'.*{width} components"):
+        read_fe(path)
+    # Saying which field (or none) settles it.
+    assert read_fe(path, displacement="none").displacement is None
+
+
 def test_one_field_under_two_names_is_one_candidate(tmp_path):
     # OpenFOAM's foamToVTK writes the displacement as D and as pointD.
     mesh = read_fe(_vtu(tmp_path, {"D": U, "pointD": U.copy()}))

@@ -98,6 +98,17 @@ def pick_displacement(point_data: dict, name: str | None, source):
                 f"{', '.join(repr(k) for k in candidates)}; pass displacement=<name> "
                 "to choose one"
             )
+        wide = [k for k in point_data if is_displacement_name(k)
+                and np.ndim(point_data[k]) == 2 and np.shape(point_data[k])[1] > 3]
+        if not candidates and wide:
+            # A displacement with rotations or an extra magnitude column: which columns
+            # are x, y, z is the writer's convention, not something to guess.
+            raise FieldError(
+                f"{source}: point field {wide[0]!r} is named like a displacement but has "
+                f"{np.shape(point_data[wide[0]])[1]} components (a displacement has 3); "
+                "pass displacement=<name> of a 3-component field, or 'none' for the "
+                "coordinates as they are"
+            )
         if not candidates:
             warnings.warn(
                 f"{source}: no displacement field found (looked for a 3-component point "
