@@ -271,7 +271,7 @@ def main(argv=None):
 
     written = []
     progress = _Progress()
-    failure, about_file = None, True
+    failure, about_file, code = None, True, EXIT_INPUT
     # Warnings are held back: one line each after a run that wrote something; an error
     # is then the only line on stderr.
     with warnings.catch_warnings(record=True) as caught:
@@ -283,7 +283,7 @@ def main(argv=None):
         except (OSError, MemoryError, RecursionError) as exc:
             failure = _one_line(f"{type(exc).__name__}: {exc}")
         except KeyboardInterrupt:
-            failure = "interrupted"
+            failure, code = "interrupted", EXIT_INTERRUPTED
     if failure is not None:
         # All or nothing: no output left behind without the rest.
         for out in written:
@@ -292,7 +292,7 @@ def main(argv=None):
         if about_file and args.input not in failure:  # an option's error names no file
             failure = f"{args.input}: {failure}"
         print(f"meshcad: error: {failure}", file=sys.stderr)
-        return EXIT_INTERRUPTED if failure.endswith(": interrupted") else EXIT_INPUT
+        return code
     for w in caught:
         print(f"meshcad: warning: {_one_line(w.message)}", file=sys.stderr)
     print(_summary(rec, args.output))

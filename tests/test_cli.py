@@ -254,3 +254,17 @@ def test_a_model_small_for_millimetres_is_warned(box_vtu, tmp_path, capsys):
     code, _, err = run(["reconstruct", box_vtu, "-o", tmp_path / "o.vtu", "--units", "m"],
                        capsys)
     assert code == 0 and "--units" not in err
+
+
+def test_ctrl_c_is_one_line_exit_130_and_nothing_left(box_vtu, tmp_path, capsys, monkeypatch):
+    from meshcad_vtk.pipeline import Reconstruction
+
+    def interrupt(self, *a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(Reconstruction, "write_report", interrupt)
+    out, report = tmp_path / "o.vtu", tmp_path / "r.json"
+    code, _, err = run(["reconstruct", box_vtu, "-o", out, "--report", report], capsys)
+    assert code == 130
+    assert err.strip().splitlines() == [f"meshcad: error: {box_vtu}: interrupted"]
+    assert not out.exists() and not report.exists()

@@ -576,11 +576,11 @@ def _void_faces(items, built):
     """The built faces of the mesh's void walls: the boundary components (bodies) whose
     facets, oriented out of the material, enclose a negative volume (a cavity's wall faces
     into the void). A separately meshed part filling the void has its own outward shell."""
+    from ..core.model import face_volume
+
     signed = {}
     for face, _, _ in items:  # loop over faces
-        c = face.points[face.triangles]
-        vol = float(np.einsum("ij,ij->i", c[:, 0], np.cross(c[:, 1], c[:, 2])).sum()) / 6.0
-        signed[face.body] = signed.get(face.body, 0.0) + vol
+        signed[face.body] = signed.get(face.body, 0.0) + face_volume(face)
     return [built[face.id].shape for face, _, _ in items
             if signed[face.body] < 0 and built[face.id].shape is not None]
 
@@ -615,7 +615,6 @@ def _nest_cavities(b, solids, void_faces):
         exp = TopExp_Explorer(solid, TopAbs_VERTEX)
         return BRep_Tool.Pnt_s(TopoDS.Vertex_s(exp.Current()))
 
-    volumes = [shape_volume(s) for s in solids]
     voids = [i for i, s in enumerate(solids) if holds_void(s)]
     inner = {}
     for i in voids:  # loop over cavities (a few)
@@ -628,7 +627,10 @@ def _nest_cavities(b, solids, void_faces):
             if cls.State() == TopAbs_IN:
                 hosts.append(j)
         if hosts:
-            inner.setdefault(min(hosts, key=lambda j: volumes[j]), []).append(i)
+            # The smallest holder (a cavity inside a part inside a larger cavity).
+            host = hosts[0] if len(hosts) == 1 else min(
+                hosts, key=lambda j: shape_volume(solids[j]))
+            inner.setdefault(host, []).append(i)
     out = []
     for j, s in enumerate(solids):
         if any(j in v for v in inner.values()):

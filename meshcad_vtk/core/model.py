@@ -233,13 +233,20 @@ TIGHTEST = 0.01
 PRECISION = 1e-7
 
 
+def _six_volumes(face):
+    p, t = face.points, face.triangles
+    return float(np.einsum("ij,ij->i", p[t[:, 0]], np.cross(p[t[:, 1]], p[t[:, 2]])).sum())
+
+
+def face_volume(face):
+    """A face's signed share of the volume its body's outward triangles enclose
+    (divergence theorem): summed over a closed surface, the volume inside."""
+    return _six_volumes(face) / 6.0
+
+
 def mesh_volume(faces):
     """Volume enclosed by the faces' triangles (divergence theorem; outward triangles)."""
-    vol = 0.0
-    for fr in faces:
-        p, t = fr.face.points, fr.face.triangles
-        vol += float(np.einsum("ij,ij->i", p[t[:, 0]], np.cross(p[t[:, 1]], p[t[:, 2]])).sum())
-    return vol / 6.0
+    return sum(_six_volumes(fr.face) for fr in faces) / 6.0
 
 
 def _view_split(m):

@@ -874,8 +874,9 @@ def bend_parametrization(points, triangles):
     circle best. The map is one-to-one when every ray from the core circle meets the face
     once (the least cosine between a facet's normal and its ray is above 0): a straight
     tube has no core circle, and a face that is no tube fails the test."""
-    from ..topology.geometry import unit_rows
     from scipy.optimize import minimize_scalar
+
+    from ..topology.geometry import core_ray_cosine, unit_rows
 
     if triangles is None or len(triangles) == 0:
         raise ParametrizationError("the bend base needs the face's triangles")
@@ -900,10 +901,7 @@ def bend_parametrization(points, triangles):
     mid = corners.mean(axis=1)
     q = mid - centre
     radial = q - np.outer(q @ axis, axis)
-    core = centre + unit_rows(radial) * radius
-    cos = np.einsum("ij,ij->i", unit_rows(mid - core), unit_rows(cross))
-    sign = 1.0 if np.sum(area * cos) >= 0 else -1.0  # an inner wall faces its core
-    least = float((sign * cos).min())
+    least = core_ray_cosine(mid, cross, area, centre, radial, radius)
     if not least > 0.0:
         raise ParametrizationError(
             f"face is not met once by the rays from its core circle (least cosine {least:.3g})")

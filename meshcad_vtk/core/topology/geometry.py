@@ -221,7 +221,16 @@ def torus_frame(points, triangles):
     radius = float(w @ rho)
     frame = {"centre": centre, "axis": axis, "e1": e1, "e2": np.cross(axis, e1),
              "radius": radius}
+    return frame, core_ray_cosine(mid, cross, area, centre, radial, radius)
+
+
+def core_ray_cosine(mid, cross, area, centre, radial, radius):
+    """The least cosine, over triangles (centroids ``mid``, normals ``cross``, ``area``),
+    between a triangle's normal and the ray to its centroid from the nearest point of the
+    core circle (``centre``, ``radius``; ``radial``: each centroid's offset across the
+    axis), the normals' sense taken by the area-weighted majority (an inner wall faces its
+    core). Above 0: the rays meet the surface once."""
     core = centre + unit_rows(radial) * radius
     cos = np.einsum("ij,ij->i", unit_rows(mid - core), unit_rows(cross))
     sign = 1.0 if np.sum(area * cos) >= 0 else -1.0
-    return frame, float((sign * cos).min()) if len(cos) else -1.0
+    return float((sign * cos).min()) if len(cos) else -1.0
