@@ -1,6 +1,6 @@
 """End-to-end time of ``meshcad reconstruct`` per stage, with peak memory, vs a faceted STEP.
 
-    .venv/bin/python bench/run_e2e.py [--sizes 10000 30000 100000 150000] [--jobs 1 2]
+    .venv/bin/python bench/run_e2e.py [--sizes 10000 30000 100000 150000] [--jobs 1 2 auto]
         [--output-ext .step|.vtu] [--repeat 1] [--no-samples] [--inputs FILE ...]
         [--peer-max 40000] [--peer-timeout 180] [--json OUT]
 
@@ -306,7 +306,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="*", default=[10_000, 30_000, 100_000, 150_000],
                     help="boundary triangles of the refined pipe bends (none: samples only)")
-    ap.add_argument("--jobs", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--jobs", type=lambda t: t if t == "auto" else int(t), nargs="+",
+                    default=[1, 2, "auto"], help="job counts to run; 'auto' is the default's")
     ap.add_argument("--output-ext", choices=[".step", ".vtu"], default=".step")
     ap.add_argument("--repeat", type=int, default=1, help="runs of ours per case (median)")
     ap.add_argument("--no-samples", action="store_true")

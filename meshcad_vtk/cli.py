@@ -1,9 +1,10 @@
 """The ``meshcad`` command line.
 
 Exit codes: 0 done; 2 bad input or options, or an OS error (one line on stderr, no output
-left behind); 3 partial (some faces failed; the rest is written and the report says why);
-130 interrupted (Ctrl-C; no output left behind). Warnings come after the run, one line
-each (``meshcad: warning: FILE: ...``), and only when it wrote its outputs.
+left behind); 3 partial (some faces failed, or the model fails a check: what was built is
+written and the report says why); 130 interrupted (Ctrl-C; no output left behind).
+Warnings come after the run, one line each (``meshcad: warning: FILE: ...``), and only
+when it wrote its outputs.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import sys
 import time
 import warnings
 
+from ._files import staged
 from ._version import __version__
 from .core.options import OPTIONS
 from .errors import InputError, MeshcadError, MeshcadWarning
@@ -47,6 +49,8 @@ def _parse(opt):
     def parse(text):
         if opt.kind == "level" and text == "centroid":
             return text
+        if opt.default is None and text == "auto":  # the automatic choice, as not given
+            return None
         try:
             return int(text) if opt.kind in ("int", "level") else float(text)
         except ValueError:
@@ -59,7 +63,8 @@ def _parse(opt):
 def _option_help(opt):
     """An option's help text with its default (or what "automatic" does) and unit."""
     if opt.default is None:
-        default = f"default: {opt.auto}"
+        auto = ", or 'auto'" if opt.kind in ("int", "float") else ""
+        default = f"default{auto}: {opt.auto}"
     elif opt.kind == "bool":
         default = "default: on" if opt.default else "default: off"
     else:
@@ -102,8 +107,16 @@ def given_options(args):
     return {name: getattr(args, name) for name in OPTIONS if getattr(args, name) is not None}
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors as one line (no usage block), exit 2."""
+
+    def error(self, message):
+        self.exit(EXIT_INPUT, f"meshcad: error: {_one_line(message)} (see {self.prog} "
+                              "--help)\n")
+
+
 def build_parser():
-    p = argparse.ArgumentParser(prog="meshcad", description=__doc__.splitlines()[0])
+    p = _Parser(prog="meshcad", description=__doc__.splitlines()[0])
     p.add_argument("--version", action="version", version=f"meshcad {__version__}")
     sub = p.add_subparsers(dest="command")
     r = sub.add_parser("reconstruct", help="fit B-spline faces to an FE result")
@@ -114,8 +127,9 @@ def build_parser():
     r.add_argument("--vtk", help="also write the sampled fitted faces for ParaView: .vtm "
                                  "(one block per face), .vtu or .vtk")
     r.add_argument("--report", help="JSON report (schema in the README)")
-    r.add_argument("--units", choices=["mm", "m", "in"], default="mm",
-                   help="unit of the coordinates, declared in the STEP file (default mm)")
+    r.add_argument("--units", choices=["mm", "m", "in"],
+                   help="unit of the coordinates, declared in the STEP file (default: the "
+                        "one the file declares, as MED files may; else mm)")
     r.add_argument("--schema", choices=["ap214", "ap242"], default="ap214",
                    help="STEP application protocol (default ap214)")
     r.add_argument("--displacement",
@@ -191,8 +205,11 @@ def _check_outputs(args):
         raise InputError(f"{args.output}: output must be .step, .stp, .vtu or .vtk.")
     if args.vtk and os.path.splitext(args.vtk)[1].lower() not in (".vtm", ".vtu", ".vtk"):
         raise InputError(f"{args.vtk}: --vtk must be .vtm, .vtu or .vtk.")
-    source = os.path.realpath(args.input)
-    taken = {source: "the input"}
+    from .io.reader import input_files
+
+    taken = {os.path.realpath(args.input): "the input"}
+    for extra in input_files(args.input):
+        taken.setdefault(os.path.realpath(extra), f"a file the input reads ({extra})")
     outs = [("-o", args.output), ("--report", args.report), ("--vtk", args.vtk)]
     if args.vtk and args.vtk.lower().endswith(".vtm"):
         outs.append(("--vtk's block folder", os.path.splitext(args.vtk)[0]))
@@ -205,6 +222,9 @@ def _check_outputs(args):
                              "name (nothing was written).")
         taken[real] = f"the {flag} output"
         if flag.startswith("--vtk's"):
+            if os.path.lexists(out) and not os.path.isdir(out):
+                raise InputError(f"{out}: is a file, where --vtk {args.vtk} needs a folder "
+                                 "for its blocks; move it or give --vtk another name.")
             continue
         folder = os.path.dirname(os.path.abspath(out))
         if os.path.isdir(out):
@@ -219,10 +239,27 @@ def _check_outputs(args):
 _LIKELY_MM = (20.0, 1e5)
 
 
+def _units(args, mesh):
+    """The STEP unit: ``--units``, else the one the file declares, else mm; with a
+    one-line warning where the file and the option disagree, or where the model's size
+    makes an assumed mm unlikely (FE files rarely carry a unit, and STEP needs one)."""
+    from .io._meshio import LENGTH_UNIT
+
+    declared = mesh.field_data.get(LENGTH_UNIT)
+    if args.units is not None:
+        if declared is not None and declared != args.units:
+            warnings.warn(f"{args.input}: the file declares its coordinates in {declared}; "
+                          f"written as {args.units}, as --units asks.", MeshcadWarning)
+        return args.units, "option"
+    if declared is not None:
+        return declared, "file"
+    _check_units(args, mesh.diagonal)
+    return "mm", "default"
+
+
 def _check_units(args, diagonal):
-    """Warn, in one line, when the model's size makes the declared mm unlikely (FE files
-    rarely carry a unit, and STEP needs one)."""
-    if args.units != "mm" or not diagonal or _LIKELY_MM[0] <= diagonal <= _LIKELY_MM[1]:
+    """Warn when the model's size makes the assumed mm unlikely."""
+    if not diagonal or _LIKELY_MM[0] <= diagonal <= _LIKELY_MM[1]:
         return
     hint = ("if its coordinates are in metres or inches, pass --units m or --units in"
             if diagonal < _LIKELY_MM[0] else
@@ -231,31 +268,29 @@ def _check_units(args, diagonal):
                   f"millimetres (--units mm, the default); {hint}.", MeshcadWarning)
 
 
-def _run(args, written, progress):
+def _run(args, progress):
     from .pipeline import reconstruct
 
     ext = _check_outputs(args)
     rec = reconstruct(args.input, displacement=args.displacement, scale=args.scale,
                       step=args.step, progress=lambda f, m="": progress(0.8 * f, m),
                       **given_options(args))
-    _check_units(args, rec.mesh.diagonal)
+    units, rec.units_from = _units(args, rec.mesh)
+    rec.units = units
     if ext in (".step", ".stp"):
         progress(0.85, "B-rep")
         rec.build_brep()
         progress(0.95, "STEP")
-        rec.write_step(args.output, schema=args.schema, units=args.units)
+        rec.write_step(args.output, schema=args.schema, units=units)
     else:
         rec.write_vtk(args.output)
-    written.append(args.output)
     if args.vtk:
         if args.vtk.lower().endswith(".vtm"):
             rec.write_vtm(args.vtk)
         else:
             rec.write_vtk(args.vtk)
-        written.append(args.vtk)
     if args.report:
         rec.write_report(args.report)
-        written.append(args.report)
     progress(1.0, "done")
     return rec
 
@@ -269,7 +304,6 @@ def main(argv=None):
     if args.command == "paraview-setup":
         return _paraview_setup(args)
 
-    written = []
     progress = _Progress()
     failure, about_file, code = None, True, EXIT_INPUT
     # Warnings are held back: one line each after a run that wrote something; an error
@@ -277,18 +311,18 @@ def main(argv=None):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("default", MeshcadWarning)
         try:
-            rec = _run(args, written, progress)
+            # Every output is renamed into place only once all are written.
+            with staged():
+                rec = _run(args, progress)
         except MeshcadError as exc:
-            failure, about_file = _one_line(exc), not isinstance(exc, InputError)
+            # A plain InputError is about an option or an output (which it names); its
+            # subclasses (read, topology, field errors) are about the input file.
+            failure, about_file = _one_line(exc), type(exc) is not InputError
         except (OSError, MemoryError, RecursionError) as exc:
             failure = _one_line(f"{type(exc).__name__}: {exc}")
         except KeyboardInterrupt:
             failure, code = "interrupted", EXIT_INTERRUPTED
     if failure is not None:
-        # All or nothing: no output left behind without the rest.
-        for out in written:
-            if os.path.isfile(out):
-                os.unlink(out)
         if about_file and args.input not in failure:  # an option's error names no file
             failure = f"{args.input}: {failure}"
         print(f"meshcad: error: {failure}", file=sys.stderr)
@@ -296,7 +330,9 @@ def main(argv=None):
     for w in caught:
         print(f"meshcad: warning: {_one_line(w.message)}", file=sys.stderr)
     print(_summary(rec, args.output))
-    return EXIT_PARTIAL if rec.failed else EXIT_OK
+    # A model that fails a check (OCCT's or ours) is partial even with every face built.
+    invalid = rec.brep is not None and not rec.brep.valid
+    return EXIT_PARTIAL if rec.failed or invalid else EXIT_OK
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -73,6 +73,7 @@ class Reconstruction(Model):
             "displacement": self.mesh.displacement,
             "scale": self.mesh.scale,
             "units": getattr(self, "units", None),
+            "units_from": getattr(self, "units_from", None),
             "options": self.options.as_dict(),
             "model": {
                 **self._model(),

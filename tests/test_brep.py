@@ -341,7 +341,9 @@ def test_a_gap_makes_the_model_invalid_and_blames_its_face(tmp_path, capsys, mon
 
     monkeypatch.setattr(model_mod, "fit_face", moved)
     step = tmp_path / "gap.step"
-    code = main(["reconstruct", path, "-o", str(step), "--report", str(tmp_path / "r.json")])
+    # One process: the patched fit_face lives in this one only.
+    code = main(["reconstruct", path, "-o", str(step), "--report", str(tmp_path / "r.json"),
+                 "--jobs", "1"])
     capsys.readouterr()
     report = json.loads((tmp_path / "r.json").read_text())
     assert code == 3 and step.exists() and report["model"]["valid"] is False

@@ -268,3 +268,33 @@ def test_ctrl_c_is_one_line_exit_130_and_nothing_left(box_vtu, tmp_path, capsys,
     assert code == 130
     assert err.strip().splitlines() == [f"meshcad: error: {box_vtu}: interrupted"]
     assert not out.exists() and not report.exists()
+
+
+def _med_with_unit(path, unit):
+    """A MED box (the CLI's box, mm-sized) whose mesh declares ``unit`` per axis."""
+    import h5py
+
+    pts, tets, u = box_mesh()
+    meshio.med.write(str(path), meshio.Mesh(pts * 20, [("tetra", tets)], point_data={"U": u}))
+    with h5py.File(path, "r+") as f:
+        mesh = f["ENS_MAA"][sorted(f["ENS_MAA"])[0]]
+        mesh.attrs.modify("UNI", np.bytes_("".join(f"{unit:<16}" for _ in range(3))))
+    return path
+
+
+@pytest.mark.parametrize("declared,given,units,source,warned", [
+    ("m", None, "m", "file", False),
+    ("", None, "mm", "default", False),
+    ("m", "mm", "mm", "option", True),
+    ("furlong", None, "mm", "default", False),
+])
+def test_a_unit_the_file_declares_is_used_unless_told_otherwise(
+        declared, given, units, source, warned, tmp_path, capsys):
+    src = _med_with_unit(tmp_path / "box.med", declared)
+    rep = tmp_path / "r.json"
+    args = ["reconstruct", src, "-o", tmp_path / "o.vtu", "--report", rep]
+    code, _, err = run(args + (["--units", given] if given else []), capsys)
+    assert code == 0, err
+    report = json.loads(rep.read_text())
+    assert (report["units"], report["units_from"]) == (units, source)
+    assert ("declares its coordinates in m" in err) == warned

@@ -56,6 +56,50 @@ def test_workers_never_exceed_the_tasks_or_the_cores(monkeypatch):
     assert FitOptions(jobs=64).workers(10) == 2
     assert FitOptions(jobs=64).workers(1) == 1
     assert FitOptions(jobs=1).workers(10) == 1
+    assert FitOptions().workers(10) == 2  # automatic: at most one per core
+
+
+def test_workers_pay_when_their_start_is_less_than_the_time_they_save(monkeypatch):
+    from meshcad_vtk.core import model
+
+    monkeypatch.setattr(model, "WORKER_START", 1.0)
+    # w workers: WORKER_START + T / w < T  <=>  T > WORKER_START * w / (w - 1)
+    assert not model._pool_pays(1.9, 2) and model._pool_pays(2.1, 2)
+    assert not model._pool_pays(1.3, 4) and model._pool_pays(1.4, 4)
+    assert not model._pool_pays(100.0, 1)
+
+
+@pytest.mark.parametrize("start,pool", [(1e9, False), (0.0, True)])
+def test_jobs_auto_starts_workers_only_when_they_pay(start, pool, monkeypatch):
+    """Automatic jobs: the largest face is fitted here and predicts the rest; with a
+    start-up that never pays no worker starts, with a free one they do. The geometry is
+    the same as one process's."""
+    import concurrent.futures as cf
+    import os
+
+    import numpy as np
+
+    import meshcad_vtk as mc
+    from meshcad_vtk.core import model
+    from tests.helpers import box_grid, hex_to_tets
+
+    pts, hexes = box_grid((4, 3, 3), size=(20.0, 10.0, 10.0))
+    mesh = mc.FEMesh(points=pts, cells={"tetra": hex_to_tets(pts, hexes)})
+    started = []
+    real = cf.ProcessPoolExecutor
+
+    def counting(*a, **k):
+        started.append(k.get("max_workers"))
+        return real(*a, **k)
+
+    monkeypatch.setattr(model, "WORKER_START", start)
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    monkeypatch.setattr(cf, "ProcessPoolExecutor", counting)
+    auto = mc.reconstruct(mesh)
+    assert bool(started) == pool
+    one = mc.reconstruct(mesh, jobs=1)
+    for a, b in zip(auto.faces, one.faces):
+        assert np.array_equal(a.surface.control_points, b.surface.control_points)
 
 
 def _reconstruct_actions():

@@ -393,7 +393,7 @@ def test_panel_xml_filters(probe):
                                                       "Normals": "jet"}
     assert probe["defaults"]["MeshcadFitFaces"] == {
         "Insertion": "walton", "Degree": 3, "Tolerance": 0.0, "ControlPoints": 0,
-        "Level": 0, "Normals": "jet", "Smoothing": 0.0001, "Samples": 0, "Jobs": 1}
+        "Level": 0, "Normals": "jet", "Smoothing": 0.0001, "Samples": 0, "Jobs": 0}
     ff = px["MeshcadFitFaces"]["properties"]
     assert ff["Degree"]["domains"]["IntRangeDomain"] == {"name": "range", "min": "1", "max": "5"}
 
@@ -502,3 +502,116 @@ def test_setup_refuses_a_missing_pvpython(tmp_path):
     assert res.returncode == 2
     assert "no-pvpython: not found" in res.stderr and len(res.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "pv").exists()
+
+
+#: pvpython: each file through the plugin's reader; counts and bounds as JSON.
+READ_PROBE = r'''
+import json, sys
+import paraview.simple as simple
+
+simple.LoadPlugin(sys.argv[1])
+out = {}
+for path in sys.argv[2:]:
+    reader = simple.MeshcadFEReader(FileName=path)
+    reader.UpdatePipeline()
+    info = reader.GetDataInformation()
+    out[path] = {"points": info.GetNumberOfPoints(), "cells": info.GetNumberOfCells(),
+                 "bounds": list(info.GetBounds())}
+print("READ " + json.dumps(out))
+'''
+
+
+def _gmsh_part(path, kind):
+    """A coarse gmsh part: a sphere, a box with an inner void, or a box whose only
+    physical group is one face, saved with ``-save_all`` (gmsh 4.1)."""
+    import gmsh
+
+    gmsh.initialize(["-noenv"])
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        if kind == "sphere":
+            gmsh.model.occ.addSphere(0, 0, 0, 20.0)
+            size = 10.0
+        else:
+            box = gmsh.model.occ.addBox(0, 0, 0, 40, 30, 20)
+            if kind == "void":
+                ball = gmsh.model.occ.addSphere(20, 15, 10, 6)
+                gmsh.model.occ.cut([(3, box)], [(3, ball)])
+            size = 6.0
+        gmsh.model.occ.synchronize()
+        if kind == "save_all":
+            gmsh.model.addPhysicalGroup(2, [1], name="x0")
+            gmsh.option.setNumber("Mesh.SaveAll", 1)
+        gmsh.option.setNumber("Mesh.MeshSizeMax", size)
+        gmsh.option.setNumber("Mesh.MeshSizeMin", size)
+        gmsh.model.mesh.generate(3)
+        gmsh.option.setNumber("Mesh.MshFileVersion", 4.1)
+        gmsh.write(str(path))
+    finally:
+        gmsh.finalize()
+    return path
+
+
+def first_table_files(folder):
+    """The files of issue 10's first table, made the way their writers make them."""
+    import meshio
+
+    g = [np.linspace(0, s, 5) for s in (40.0, 20.0, 10.0)]
+    pts = np.stack(np.meshgrid(*g, indexing="ij"), -1).reshape(-1, 3)
+    idx = np.arange(len(pts)).reshape(5, 5, 5)
+    c = np.stack([idx[:-1, :-1, :-1], idx[1:, :-1, :-1], idx[1:, 1:, :-1], idx[:-1, 1:, :-1],
+                  idx[:-1, :-1, 1:], idx[1:, :-1, 1:], idx[1:, 1:, 1:], idx[:-1, 1:, 1:]],
+                 -1).reshape(-1, 8)
+    tets = np.concatenate([c[:, [0, 1, 2, 6]], c[:, [0, 2, 3, 6]], c[:, [0, 3, 7, 6]],
+                           c[:, [0, 7, 4, 6]], c[:, [0, 4, 5, 6]], c[:, [0, 5, 1, 6]]])
+    u = np.column_stack([np.zeros(len(pts)), np.zeros(len(pts)), 1e-3 * pts[:, 0] ** 2])
+    files = {}
+    # Abaqus: nodes on z = 0 written with x, y only.
+    lines = [f"{i + 1}, {x:g}, {y:g}" if z == 0 else f"{i + 1}, {x:g}, {y:g}, {z:g}"
+             for i, (x, y, z) in enumerate(pts)]
+    elems = [f"{i + 1}, " + ", ".join(str(k + 1) for k in t) for i, t in enumerate(tets)]
+    files["abaqus_2d_nodes"] = folder / "nodes2d.inp"
+    files["abaqus_2d_nodes"].write_text("*NODE\n" + "\n".join(lines) +
+                                        "\n*ELEMENT, TYPE=C3D4, ELSET=ALL\n" +
+                                        "\n".join(elems) + "\n")
+    files["rmed"] = folder / "box.rmed"
+    meshio.med.write(str(files["rmed"]), meshio.Mesh(pts, [("tetra", tets)],
+                                                     point_data={"resu____DEPL": u}))
+    files["code_aster_field"] = folder / "aster.vtu"
+    meshio.write(files["code_aster_field"], meshio.Mesh(pts, [("tetra", tets)],
+                                                        point_data={"resu____DEPL": u}))
+    files["metres"] = folder / "beam_m.vtu"
+    meshio.write(files["metres"], meshio.Mesh(pts * [0.075, 0.01, 0.01], [("tetra", tets)]))
+    for kind in ("sphere", "void", "save_all"):
+        files[kind] = _gmsh_part(folder / f"{kind}.msh", kind)
+    return files
+
+
+def test_the_first_tables_files_open_through_the_plugins_reader(pv_prefix, tmp_path):
+    """Issue 10's real-file kinds read in pvpython as read_fe reads them: the same
+    nodes and cells, the displacement applied (the bounds are the deformed ones)."""
+    from meshcad_vtk.io import read_fe
+
+    files = first_table_files(tmp_path)
+    script = tmp_path / "read.py"
+    script.write_text(READ_PROBE)
+    res, _ = run_in_env(pv_prefix, ["pvpython", script,
+                                    pv_prefix / "plugins" / "meshcad_plugin.py",
+                                    *files.values()])
+    assert res.returncode == 0, res.stderr[-4000:]
+    line = [ln for ln in res.stdout.splitlines() if ln.startswith("READ ")]
+    assert line, res.stdout[-2000:] + res.stderr[-2000:]
+    got = json.loads(line[-1][len("READ "):])
+    assert "ERROR" not in res.stderr, res.stderr[-4000:]
+    for name, path in files.items():
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            mesh = read_fe(path)
+        g = got[str(path)]
+        assert g["points"] == len(mesh.points), name
+        assert g["cells"] == sum(len(c) for c in mesh.cells.values()), name
+        lo, hi = mesh.points.min(axis=0), mesh.points.max(axis=0)
+        assert np.allclose(g["bounds"][0::2], lo, rtol=1e-6, atol=1e-9), name
+        assert np.allclose(g["bounds"][1::2], hi, rtol=1e-6, atol=1e-9), name

@@ -317,7 +317,7 @@ SETTERS = [
     (FitFaces, "Tolerance", 0.0, 0.01, [-1e-3, float("nan"), "0.1"]),
     (FitFaces, "ControlPoints", 0, 8, [1, 257, -3, 4.5]),
     (FitFaces, "Samples", 0, 4, [-1, 1.5, 65]),
-    (FitFaces, "Jobs", 1, 2, [0, -2, 1.0]),
+    (FitFaces, "Jobs", 0, 2, [-2, 1.0, "auto"]),
     (STEPWriter, "FileName", "", "out.stp", ["out.vtu", 5]),
     (STEPWriter, "Schema", "ap214", "ap242", ["AP214", "ap203"]),
     (STEPWriter, "Units", "mm", "in", ["cm", ""]),
@@ -522,3 +522,30 @@ def test_boundary_faces_applies_a_displacement_array(tmp_path):
     bf.Update()
     d = vtk_to_numpy(bf.GetOutputDataObject(0).GetPoints().GetData())
     assert np.abs(d - b).max() > 1e-3
+
+
+@pytest.mark.vtk_errors
+def test_messages_reach_output_messages_as_one_line(monkeypatch, vtk_messages):
+    # A library warning or error written over several lines is one row in ParaView's
+    # Output Messages, prefixed by the filter.
+    import warnings
+
+    import meshcad_vtk.core.topology.faces as faces_mod
+    from meshcad_vtk.errors import MeshcadWarning, MeshTopologyError
+
+    def noisy(*a, **k):
+        warnings.warn("first line\n   second line", MeshcadWarning)
+        raise MeshTopologyError("bad\nmesh:\n  fix it")
+
+    monkeypatch.setattr(faces_mod, "partition", noisy)
+    reader = FEReader()
+    reader.SetFileName(FRD)
+    bf = BoundaryFaces()
+    bf.SetInputConnection(reader.GetOutputPort())
+    bf.Update()
+    errors = [e for e in vtk_messages.errors if "fix it" in e]
+    warns = [w for w in vtk_messages.warnings if "second line" in w]
+    assert len(errors) == 1 and "BoundaryFaces: bad mesh: fix it" in errors[0]
+    assert "\n" not in errors[0].strip()
+    assert len(warns) == 1 and "first line second line" in warns[0]
+    assert "\n" not in warns[0].strip()

@@ -449,24 +449,59 @@ def _status(rep, dev):
 _BLAS_THREADS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
+#: Wall time, in seconds, for spawned workers to be ready to fit: a Python start and the
+#: import of numpy, scipy and the core. Measured 0.7 s for 2 workers on the 2-core bench
+#: machine (bench/README.md); rounded up, as start-up also slows the parent.
+WORKER_START = 1.0
+
+
+def _pool_pays(seconds, workers):
+    """Whether ``workers`` processes finish ``seconds`` of serial fitting sooner than one:
+    ``WORKER_START + seconds / workers < seconds``."""
+    return workers >= 2 and seconds > WORKER_START * workers / (workers - 1)
+
+
 def fit_all(faces, options, progress, inputs=None):
     """fit_face over all faces, in ``options.jobs`` processes (at most one per core), with
     ``inputs[i]`` (:func:`_fit_inputs`) as face i's keywords. Results are in face order
     and do not depend on the number of processes: each face's fit is deterministic and
-    independent."""
+    independent.
+
+    With ``jobs`` automatic (None), the largest face is fitted here first; its time per
+    triangle predicts the rest's, and workers start only if they pay (:func:`_pool_pays`).
+    """
     n = max(len(faces), 1)
     if inputs is None:
         inputs = [{}] * len(faces)
     workers = options.workers(len(faces))
-    if options.jobs > workers and options.jobs > (os.cpu_count() or 1):
+    if options.jobs is not None and options.jobs > workers and \
+            options.jobs > (os.cpu_count() or 1):
         warnings.warn(f"jobs={options.jobs}: this machine has {os.cpu_count()} cores; fitting "
                       f"in {workers} processes.", MeshcadWarning, stacklevel=3)
+    # Largest faces first, so the last one to finish is small.
+    order = sorted(range(len(faces)), key=lambda i: -len(faces[i].triangles))
+    out = [None] * len(faces)
+    done = 0
+
+    def here(i):
+        nonlocal done
+        if progress is not None:
+            progress(done / n, f"face {faces[i].id}")
+        out[i] = fit_face(faces[i], options, **inputs[i])
+        done += 1
+
+    if options.jobs is None and workers > 1:
+        t0 = time.perf_counter()
+        here(order[0])
+        rate = (time.perf_counter() - t0) / max(len(faces[order[0]].triangles), 1)
+        order = order[1:]
+        rest = rate * sum(len(faces[i].triangles) for i in order)
+        workers = min(workers, len(order))
+        if not _pool_pays(rest, workers):
+            workers = 1
     if workers <= 1:
-        out = []
-        for i, face in enumerate(faces):
-            if progress is not None:
-                progress(i / n, f"face {face.id}")
-            out.append(fit_face(face, options, **inputs[i]))
+        for i in order:
+            here(i)
         return out
     import concurrent.futures as cf
     import functools
@@ -474,9 +509,6 @@ def fit_all(faces, options, progress, inputs=None):
 
     # spawn, not fork: a forked child of a process with OCCT (or VTK) loaded can hang.
     ctx = mp.get_context("spawn")
-    out = [None] * len(faces)
-    # Largest faces first, so the last one to finish is small.
-    order = sorted(range(len(faces)), key=lambda i: -len(faces[i].triangles))
     # One BLAS thread per worker: N workers x N BLAS threads would oversubscribe the cores.
     # The children read these at start-up (spawn copies the environment).
     saved = {k: os.environ.get(k) for k in _BLAS_THREADS}
@@ -494,10 +526,11 @@ def fit_all(faces, options, progress, inputs=None):
             else:
                 os.environ[k] = v
     with pool:
-        for done, fut in enumerate(cf.as_completed(futs), 1):
+        for fut in cf.as_completed(futs):
             i = futs[fut]
             out[i] = fut.result()
             out[i].face = faces[i]
+            done += 1
             if progress is not None:
                 progress(done / n, f"face {faces[i].id}")
     return out

@@ -222,9 +222,11 @@ class FitOptions:
         None, "Samples per mesh triangle edge when the fitted faces are sampled for "
         "viewing.", "int", lo=1, hi=64, auto="by face density: 4, fewer on faces of "
         "more than 2500 triangles", stage="output")
-    jobs: int = _option(
-        1, "Processes fitting faces in parallel (the geometry does not depend on it).",
-        "int", lo=1, stage="output", advanced=True)
+    jobs: int | None = _option(
+        None, "Processes fitting faces in parallel (the geometry does not depend on it).",
+        "int", lo=1, stage="output", advanced=True,
+        auto="processes only where the faces' fit time pays for starting them, at most "
+        "one per core")
 
     def __post_init__(self):
         for f in fields(self):
@@ -274,9 +276,10 @@ class FitOptions:
         return asdict(self)
 
     def workers(self, tasks):
-        """Processes to start for ``tasks`` independent fits: ``jobs``, at most one per
-        task and one per core of this machine."""
-        return max(1, min(self.jobs, tasks, os.cpu_count() or 1))
+        """Processes to start for ``tasks`` independent fits: ``jobs`` (automatic: one
+        per core), at most one per task and one per core of this machine."""
+        cores = os.cpu_count() or 1
+        return max(1, min(cores if self.jobs is None else self.jobs, tasks, cores))
 
 
 #: Every option's description, by name, in workflow order.

@@ -88,6 +88,11 @@ def _resolve(target: str, deck: Path) -> Path:
     )
 
 
+#: How deep *INCLUDE files may nest: far beyond any real deck, well within Python's
+#: recursion limit (each level costs a few frames).
+MAX_INCLUDE_DEPTH = 100
+
+
 def _lines(path: Path, stack: tuple = ()) -> list:
     """The deck's non-blank, non-comment lines, stripped, with INPUT= files inlined.
 
@@ -98,6 +103,9 @@ def _lines(path: Path, stack: tuple = ()) -> list:
     key = path.resolve()
     if key in stack:
         raise MeshReadError(f"{path}: *INCLUDE files include each other in a loop")
+    if len(stack) >= MAX_INCLUDE_DEPTH:
+        raise MeshReadError(f"{path}: *INCLUDE files nest more than {MAX_INCLUDE_DEPTH} deep; "
+                            "flatten the deck (real decks nest a few levels)")
     # Decks are ASCII; odd bytes in comments must not stop the read.
     with open(path, encoding="utf-8", errors="replace") as fh:
         raw = fh.read().splitlines()
@@ -300,6 +308,18 @@ def read(path: Path):
         raise MeshReadError(
             f"{path}: the file ends inside a line of its last *{sections[-1][0]} block; it "
             "is truncated")
+    if sections and sections[-1][0] == "ELEMENT" and sections[-1][2] \
+            and sections[-1][2][-1].endswith(","):
+        raise MeshReadError(
+            f"{path}: the file ends in an element line that continues (a trailing comma); "
+            "it is truncated")
+    names = [" ".join(name.split()) for name, _, _ in sections]
+    if names.count("STEP") > names.count("END STEP"):
+        # Every *STEP closes with *END STEP: a deck cut after its elements, at a line
+        # end, would otherwise read as a smaller part.
+        raise MeshReadError(
+            f"{path}: a *STEP has no *END STEP; the deck is truncated (or a *STEP was "
+            "left open: close it)")
     for name, params, data in sections:
         if name == "NODE":
             node_lines.extend(_node_xyz(data, path))

@@ -18,7 +18,7 @@ from meshio._mesh import topological_dimension
 
 from ..core.topology.mesh import MeshData
 from ..errors import MeshcadError, MeshcadWarning, MeshReadError
-from . import _abaqus
+from . import _abaqus, _vtu
 
 #: File extension -> (format name for messages, meshio submodule with ``read``).
 FORMATS = {
@@ -147,6 +147,37 @@ def meshio_errors(path: Path, fmt: str, what: str = "file"):
         ) from exc
 
 
+#: Field-data key under which a reader leaves the length unit its file declares.
+LENGTH_UNIT = "meshcad:length_unit"
+#: Unit spellings a file may use -> the STEP unit names meshcad writes.
+UNIT_NAMES = {"mm": "mm", "millimeter": "mm", "millimetre": "mm", "millimeters": "mm",
+              "millimetres": "mm", "m": "m", "meter": "m", "metre": "m", "meters": "m",
+              "metres": "m", "in": "in", "inch": "in", "inches": "in"}
+
+
+def med_length_unit(path: Path):
+    """The coordinates' unit a MED file declares (its mesh's ``UNI`` attribute, 16
+    characters per axis), as "mm", "m" or "in"; None when blank (what most writers
+    leave), unknown, or different between axes."""
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as f:
+            meshes = f.get("ENS_MAA")
+            if meshes is None or not len(meshes):
+                return None
+            raw = meshes[sorted(meshes)[0]].attrs.get("UNI")
+    except (OSError, KeyError, ValueError):
+        return None
+    if raw is None:
+        return None
+    text = bytes(np.asarray(raw).tobytes()).decode("latin-1")
+    units = {text[i:i + 16].strip("\x00 ").lower() for i in range(0, len(text), 16)} - {""}
+    if len(units) != 1:
+        return None
+    return UNIT_NAMES.get(units.pop())
+
+
 def read_meshio(path: Path) -> RawMesh:
     """Read ``path`` with the meshio reader its extension selects.
 
@@ -165,12 +196,18 @@ def read_meshio(path: Path) -> RawMesh:
                 mesh = meshio.gmsh.read(str(path))
             cell_sets = mesh.cell_sets
         else:
+            if module == "vtu":
+                _vtu.check_file(path)
             mesh = getattr(meshio, module).read(str(path))
             cell_sets = mesh.cell_sets
         raw = raw_from_cells(
             mesh.points, mesh.cells, mesh.point_data, mesh.cell_data,
             cell_sets, mesh.field_data,
         )
+        if module == "med":
+            unit = med_length_unit(path)
+            if unit is not None:
+                raw.field_data[LENGTH_UNIT] = unit
     for note in notes:
         warnings.warn(f"{path}: {note}", MeshcadWarning, stacklevel=4)  # read_fe's caller
     return raw

@@ -329,7 +329,11 @@ def _with_dataset(path: Path, read):
     """``read(nc)`` on the open netCDF file, with every failure as a MeshReadError naming
     the file (netCDF4 missing, not netCDF, a truncated classic file, a netCDF error)."""
     try:
-        import netCDF4
+        with warnings.catch_warnings():
+            # Debian's netCDF4, built against an older numpy, says so on import (Cython's
+            # ABI check); harmless, and not the user's concern.
+            warnings.filterwarnings("ignore", "numpy.ndarray size changed", RuntimeWarning)
+            import netCDF4
     except ImportError as exc:
         raise MeshReadError(
             f"{path}: reading Exodus II needs the 'netCDF4' package, which is not installed "

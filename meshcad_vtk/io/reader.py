@@ -182,3 +182,40 @@ def _build(raw, path: Path, displacement, scale: float) -> FEMesh:
         scale=scale,
         time=raw.time,
     )
+
+
+def input_files(path) -> list:
+    """The files reading ``path`` opens besides itself: an XDMF file's HDF5 data
+    (``file.h5:/path`` items) and an Abaqus deck's ``INPUT=`` files, recursively (as far
+    as :data:`._abaqus.MAX_INCLUDE_DEPTH`). Unreadable or missing ones are left out: the
+    read itself reports them. For output paths that must not overwrite an input."""
+    import re
+
+    path = Path(path)
+    ext = path.suffix.lower()
+    out = []
+    if not path.is_file():  # a FIFO or a device would block, and holds no references
+        return out
+    try:
+        if ext in (".xdmf", ".xmf"):
+            text = path.read_text(encoding="utf-8", errors="replace")
+            for name in set(re.findall(r">\s*([^<>:\s]+\.(?:h5|hdf5|hdf))\s*:", text, re.I)):
+                out.append(path.parent / name)
+        elif ext == ".inp":
+            from ._abaqus import MAX_INCLUDE_DEPTH
+
+            todo, seen = [(path, 0)], {path.resolve()}
+            while todo:
+                deck, depth = todo.pop()
+                text = deck.read_text(encoding="utf-8", errors="replace")
+                for name in re.findall(r"^\s*\*[^\n]*?\bINPUT\s*=\s*\"?([^\",\n]+)", text,
+                                       re.I | re.M):
+                    p = Path(name.strip())
+                    p = p if p.is_absolute() else deck.parent / p
+                    if p.resolve() not in seen and p.is_file() and depth < MAX_INCLUDE_DEPTH:
+                        seen.add(p.resolve())
+                        out.append(p)
+                        todo.append((p, depth + 1))
+    except OSError:
+        return out
+    return out

@@ -6,7 +6,7 @@ import os
 
 import numpy as np
 
-from .._files import atomic_path, atomic_write_text  # noqa: F401  (re-exported)
+from .._files import atomic_folder, atomic_path, atomic_write_text  # noqa: F401  (re-exported)
 from ..errors import InputError
 
 #: Surface sample formats meshio writes for ParaView.
@@ -48,8 +48,8 @@ def write_multiblock(path, blocks):
         The .vtm file.
     blocks : sequence of (name, (p, 3) points, (t, 3) triangles, point_data dict)
 
-    The block files are written first and the .vtm last, each atomically, so a reader
-    never sees an index naming files that are not there.
+    The block folder is written first (as a temporary folder, then renamed) and the .vtm
+    last, so a reader never sees an index naming files that are not there.
     """
     from xml.sax.saxutils import quoteattr
 
@@ -57,13 +57,14 @@ def write_multiblock(path, blocks):
     if not path.lower().endswith(".vtm"):
         raise InputError(f"{path}: a multiblock file must end in .vtm.")
     folder = os.path.splitext(path)[0]
-    os.makedirs(folder, exist_ok=True)
     rel = os.path.basename(folder)
     entries = []
-    for i, (name, pts, tris, data) in enumerate(blocks):
-        write_surface(os.path.join(folder, f"{name}.vtu"), pts, tris, point_data=data)
-        entries.append(f'    <DataSet index="{i}" name={quoteattr(name)} '
-                       f'file={quoteattr(rel + "/" + name + ".vtu")}/>')
+    # A new folder replaces the old one whole: no block of an earlier run stays beside.
+    with atomic_folder(folder) as tmp:
+        for i, (name, pts, tris, data) in enumerate(blocks):
+            write_surface(os.path.join(tmp, f"{name}.vtu"), pts, tris, point_data=data)
+            entries.append(f'    <DataSet index="{i}" name={quoteattr(name)} '
+                           f'file={quoteattr(rel + "/" + name + ".vtu")}/>')
     text = ('<?xml version="1.0"?>\n'
             '<VTKFile type="vtkMultiBlockDataSet" version="1.0" byte_order="LittleEndian">\n'
             '  <vtkMultiBlockDataSet>\n' + "\n".join(entries) + "\n"

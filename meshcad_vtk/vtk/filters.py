@@ -54,7 +54,10 @@ class _Algorithm(VTKPythonAlgorithmBase):
             self.Modified()
 
     def _message(self, text):
-        return f"{type(self).__name__}: {text}"
+        """One line (Output Messages shows each message as a row); a traceback, the one
+        text that must keep its lines, comes after a blank line and is left alone."""
+        head, sep, tail = str(text).partition("\n\n")
+        return f"{type(self).__name__}: {' '.join(head.split())}{sep}{tail}"
 
     def _error(self, text):
         """Report a VTK error (as vtkErrorMacro: to an ErrorEvent observer if there is
@@ -95,7 +98,7 @@ class _Algorithm(VTKPythonAlgorithmBase):
             except Exception as exc:  # noqa: BLE001 -- a bug must still reach the user
                 # The traceback goes with it (as pyvista's algorithms do): VTK would
                 # otherwise swallow the reason into "returned failure".
-                self._error(f"unexpected {type(exc).__name__}: {exc}\n{traceback.format_exc()}")
+                self._error(f"unexpected {type(exc).__name__}: {exc}\n\n{traceback.format_exc()}")
                 value, ok = None, False
         for w in caught:
             self._warning(str(w.message))
@@ -527,13 +530,16 @@ class FitFaces(_Options, _Algorithm):
 
     def _jobs_here(self, jobs):
         """``jobs``, or 1 where spawned workers cannot start (inside the ParaView GUI the
-        interpreter is the paraview binary, which spawn would launch)."""
-        if jobs <= 1:
+        interpreter is the paraview binary, which spawn would launch); automatic (None)
+        stays automatic where they can."""
+        if jobs is not None and jobs <= 1:
             return 1
         import multiprocessing.spawn as spawn
 
-        exe = os.path.basename(spawn.get_executable() or "")
+        exe = os.path.basename(os.fsdecode(spawn.get_executable() or ""))
         if not exe.lower().startswith("python"):
+            if jobs is None:
+                return 1
             self._warning(f"Jobs={jobs} needs a Python interpreter to spawn workers, "
                           f"but this process runs {exe!r}; fitting in one process "
                           "(multiprocessing.set_executable can name one).")

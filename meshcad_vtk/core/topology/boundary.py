@@ -475,9 +475,14 @@ def boundary_surface(mesh: FEMesh) -> Boundary:
         f"expected one of {VOLUME_CELLS + SURFACE_CELLS}.")
 
 
+#: Relative size (volume over extent cubed) below which a mesh has no volume at all.
+DEGENERATE = 1e-12
+
+
 def _volume_boundary(points: np.ndarray, volume: dict) -> Boundary:
     keys, kinds, nodes, types, owners, flips = [], [], [], [], [], []
     n_points = len(points)
+    enclosed = 0.0
     for cell_type, conn in volume.items():
         n_nodes, faces, _, _ = _VOLUME_TEMPLATES[cell_type]
         conn = _check_block(cell_type, conn, n_nodes, n_points)
@@ -486,7 +491,9 @@ def _volume_boundary(points: np.ndarray, volume: dict) -> Boundary:
                 f"{cell_type} cells: only their corner nodes are used for the boundary "
                 "(meshio does not give their mid-side nodes in VTK order).",
                 MeshcadWarning, stacklevel=3)
-        flip = _signed_volume(points, conn, faces) < 0.0
+        signed = _signed_volume(points, conn, faces)
+        enclosed += float(np.abs(signed).sum())
+        flip = signed < 0.0
         for j, (kind, tmpl) in enumerate(_facet_templates(cell_type)):
             fn = conn[:, list(tmpl)]
             ncorner = 3 if kind.startswith("tri") else 4
@@ -497,6 +504,15 @@ def _volume_boundary(points: np.ndarray, volume: dict) -> Boundary:
             owners.append(np.arange(len(conn), dtype=np.int64))
             flips.append(flip)
 
+    # Scale-free: the cells' volume against the cube of the nodes' extent. Round-off on
+    # a real mesh's volume is ~1e-16 of it; 1e-12 tells "none" from "small".
+    used = np.unique(np.concatenate([np.asarray(c).ravel() for c in volume.values()]))
+    extent = float(np.ptp(points[used], axis=0).max()) if len(used) else 0.0
+    if not enclosed > DEGENERATE * extent ** 3:
+        raise MeshTopologyError(
+            f"the volume cells enclose no volume (their nodes span {extent:.3g} but every "
+            "cell is flat or collapsed); the mesh is degenerate. Check the element "
+            "connectivity and the coordinates.")
     sizes = np.array([len(k) for k in keys])
     offsets = np.concatenate([[0], np.cumsum(sizes)])
     inverse, counts, _ = unique_rows(np.concatenate(keys))
