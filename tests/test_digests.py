@@ -81,8 +81,10 @@ def run_case(name, extra, workdir):
 
     step = Path(workdir) / (Path(name).stem + ".step")
     report = Path(workdir) / (Path(name).stem + ".json")
+    # One process, as the digests were taken: workers run BLAS on one thread, which
+    # changes the last bits of a sum (the geometry agrees to round-off, not bit for bit).
     code = main(["reconstruct", str(SAMPLES / name), "-o", str(step), "--report", str(report),
-                 *extra])
+                 "--jobs", "1", *extra])
     rep = json.loads(report.read_text())
     return code, step_data_digest(step), normalised_report(rep)
 
