@@ -145,45 +145,40 @@ def _check_folder(path):
 
 
 @contextmanager
+def _atomic(path, *, directory):
+    path = os.fspath(path)
+    folder = _check_folder(path)
+    if directory and os.path.lexists(path) and not os.path.isdir(path):
+        raise InputError(f"{path}: is a file; a folder of that name is needed.")
+    if not directory and os.path.isdir(path):
+        raise InputError(f"{path}: is a folder; give a file name.")
+    tmp = temporary(folder, "" if directory else os.path.splitext(path)[1],
+                    directory=directory)
+    try:
+        yield tmp
+        # The temporary is private (0600/0700); give it the mode a plain open() would.
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, (0o777 if directory else 0o666) & ~umask)
+        _finish(tmp, path)
+    except BaseException:
+        _discard(tmp)
+        raise
+
+
 def atomic_path(path):
-    """Yield a temporary path beside ``path``; rename it over ``path`` on success only.
+    """A context manager: a temporary path beside ``path``, renamed over ``path`` on
+    success only (at the end of the open :func:`staged` block, if any).
 
     The directory must exist and be writable, else :class:`InputError` names it.
     """
-    path = os.fspath(path)
-    folder = _check_folder(path)
-    if os.path.isdir(path):
-        raise InputError(f"{path}: is a folder; give a file name.")
-    tmp = temporary(folder, os.path.splitext(path)[1])
-    try:
-        yield tmp
-        # The temporary is private (0600); give it the mode a plain open() would.
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        _finish(tmp, path)
-    except BaseException:
-        _discard(tmp)
-        raise
+    return _atomic(path, directory=False)
 
 
-@contextmanager
 def atomic_folder(path):
-    """Yield a temporary folder beside ``path``; it replaces ``path`` on success only."""
-    path = os.fspath(path)
-    folder = _check_folder(path)
-    if os.path.lexists(path) and not os.path.isdir(path):
-        raise InputError(f"{path}: is a file; a folder of that name is needed.")
-    tmp = temporary(folder, directory=True)
-    try:
-        yield tmp
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o777 & ~umask)
-        _finish(tmp, path)
-    except BaseException:
-        _discard(tmp)
-        raise
+    """As :func:`atomic_path`, for a folder: a temporary folder that replaces ``path``
+    (the old folder whole) on success only."""
+    return _atomic(path, directory=True)
 
 
 def atomic_write_text(path, text):

@@ -162,3 +162,17 @@ def torus_mesh(n=24, m=12, major=3.0, minor=1.0):
     tri = np.concatenate([np.stack([idx(i, j), idx(i + 1, j), idx(i + 1, j + 1)], 1),
                           np.stack([idx(i, j), idx(i + 1, j + 1), idx(i, j + 1)], 1)])
     return pts, tri
+
+
+def run_cli(args, capsys):
+    """``meshcad`` in this process: (exit code, stdout, stderr), argparse's exits
+    included. What the test's own setup printed (meshio's writers) is dropped first."""
+    from meshcad_vtk.cli import main
+
+    capsys.readouterr()
+    try:
+        code = main([str(a) for a in args])
+    except SystemExit as exc:
+        code = exc.code
+    out, err = capsys.readouterr()
+    return code, out, err

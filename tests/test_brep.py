@@ -563,3 +563,41 @@ def test_a_model_below_occts_precision_fails_with_a_reason_not_a_traceback(tmp_p
         assert "FAILED" in out and "valid=False" in out
     else:
         assert err.strip().splitlines()[-1].startswith("meshcad: error:")
+
+
+def test_a_thin_plate_whose_flat_faces_have_ten_loops_is_one_valid_solid(tmp_path, capsys):
+    """Issue 10's thin coil: two flat faces with ten loops each (an outer border and nine
+    holes), one element through the 1 mm wall, coarse tet4, untagged. Each face once,
+    one valid solid, the volume of the exact part (the field keeps volumes)."""
+    import gmsh
+    import meshio
+
+    gmsh.initialize(["-noenv"])
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        occ = gmsh.model.occ
+        plate = occ.addBox(0, 0, 0, 100, 40, 1.0)
+        holes = [occ.addCylinder(8 + 9.5 * i, 20, -1, 0, 0, 3, 3.0) for i in range(9)]
+        occ.cut([(3, plate)], [(3, h) for h in holes])
+        occ.synchronize()
+        gmsh.option.setNumber("Mesh.MeshSizeMax", 2.5)
+        gmsh.option.setNumber("Mesh.MeshSizeMin", 2.5)
+        gmsh.model.mesh.generate(3)
+        gmsh.write(str(tmp_path / "coil.msh"))
+    finally:
+        gmsh.finalize()
+    m = meshio.read(tmp_path / "coil.msh")
+    x = m.points
+    u = np.column_stack([0 * x[:, 0], 0 * x[:, 0], 0.002 * (x[:, 0] - 50) ** 2])
+    src = tmp_path / "coil.vtu"
+    meshio.write(src, meshio.Mesh(x, [(c.type, c.data) for c in m.cells if c.type == "tetra"],
+                                  point_data={"U": u}))
+    rep = tmp_path / "r.json"
+    code = main(["reconstruct", str(src), "-o", str(tmp_path / "coil.step"), "--report", str(rep)])
+    capsys.readouterr()
+    assert code == 0
+    model = json.loads(rep.read_text())["model"]
+    assert model["valid"] and model["solids"] == 1 and model["faces"] == 15
+    assert model["faces_failed"] == 0
+    exact = 100 * 40 * 1.0 - 9 * np.pi * 3.0 ** 2
+    assert model["volume"] == pytest.approx(exact, rel=0.005)

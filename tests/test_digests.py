@@ -50,6 +50,8 @@ RENAMED_OPTIONS: dict = {}
 #: Option keys the report gained since the digests were taken (the report now lists every
 #: option of FitOptions), with the value each of these runs has.
 ADDED_OPTIONS = {"curvature_split": True, "smoothing": 1e-4, "samples": None, "jobs": 1}
+#: Top-level report keys added since the digests were taken (not results of the fit).
+ADDED_KEYS = ("units_from",)
 
 
 def step_data_digest(path):
@@ -68,7 +70,7 @@ def normalised_report(report):
             return [strip(v) for v in obj]
         return obj
 
-    rep = strip(report)
+    rep = {k: v for k, v in strip(report).items() if k not in ADDED_KEYS}
     options = {RENAMED_OPTIONS.get(k, k): v for k, v in rep.get("options", {}).items()}
     rep["options"] = {k: v for k, v in options.items() if k not in ADDED_OPTIONS}
     rep["added_options"] = {k: options[k] for k in ADDED_OPTIONS if k in options}

@@ -23,7 +23,7 @@ import meshio
 import numpy as np
 import pytest
 
-from meshcad_vtk.cli import main
+from tests.helpers import run_cli
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -56,18 +56,6 @@ def inp_text(pts, tets):
 
 def digest(path):
     return hashlib.sha256(Path(path).read_bytes()).hexdigest() if Path(path).is_file() else None
-
-
-def run_cli(args, capsys):
-    """main() in this process: (exit code, stdout, stderr); argparse's exits included.
-    What the test's own setup printed (meshio's writers) is dropped first."""
-    capsys.readouterr()
-    try:
-        code = main([str(a) for a in args])
-    except SystemExit as exc:
-        code = exc.code
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def check_error(code, err, expect_code, named=None, needle=None):
