@@ -138,6 +138,22 @@ def build_parser():
     r.add_argument("--scale", type=float, default=1.0, help="displacement scale (default 1)")
     r.add_argument("--step", type=int, help="time step, 0-based; default the last")
     add_options(r)
+    m = sub.add_parser("morph", help="move the original CAD's faces by the FE displacement")
+    m.add_argument("cad", help="the CAD the mesh was made from: .step/.stp")
+    m.add_argument("input", help="FE result with undeformed coordinates and a displacement "
+                                 "field (any format reconstruct reads)")
+    m.add_argument("-o", "--output", required=True, help="OUT.step/.stp: the morphed CAD")
+    m.add_argument("--report", help="JSON report")
+    m.add_argument("--units", choices=["mm", "m", "in"],
+                   help="unit declared in the STEP file (default mm)")
+    m.add_argument("--schema", choices=["ap214", "ap242"], default="ap214",
+                   help="STEP application protocol (default ap214)")
+    m.add_argument("--displacement", help="point field to apply (default: detected)")
+    m.add_argument("--scale", type=float, default=1.0, help="displacement scale (default 1)")
+    m.add_argument("--step", type=int, help="time step, 0-based; default the last")
+    m.add_argument("--tolerance", type=_parse(OPTIONS["tolerance"]), metavar="T",
+                   help="fit tolerance of the morphed faces against the displaced CAD "
+                        "(default 1e-5 of the CAD's diagonal)")
     s = sub.add_parser("paraview-setup",
                        help="install meshcad for ParaView's own Python (plugin, env.sh)")
     s.add_argument("--prefix", required=True,
@@ -268,9 +284,55 @@ def _check_units(args, diagonal):
                   f"millimetres (--units mm, the default); {hint}.", MeshcadWarning)
 
 
+def _run_morph(args, progress):
+    from .pipeline import morph
+
+    args.vtk = None
+    ext = _check_outputs(args)
+    if ext not in (".step", ".stp"):
+        raise InputError(f"{args.output}: a morph writes .step or .stp.")
+    if os.path.realpath(args.cad) == os.path.realpath(args.output):
+        raise InputError(f"{args.output}: -o is the CAD input too; give the output its own "
+                         "name (nothing was written).")
+    if args.tolerance is not None and not args.tolerance > 0:
+        raise InputError(f"--tolerance must be a positive number, got {args.tolerance}.")
+    res = morph(args.cad, args.input, displacement=args.displacement, scale=args.scale,
+                step=args.step, tolerance=args.tolerance,
+                progress=lambda f, m="": progress(0.9 * f, m))
+    progress(0.95, "STEP")
+    res.write_step(args.output, schema=args.schema, units=args.units or "mm")
+    if args.report:
+        res.write_report(args.report)
+    progress(1.0, "done")
+    return res
+
+
+def _morph_summary(res, out):
+    rep = res.report()
+    m = rep["model"]
+    lines = [f"{rep['cad']} moved by {rep['input']} ({rep['displacement']}): {m['faces']} "
+             f"faces, mesh nodes within {m['match_distance']:.3g} of the CAD"]
+    for f in rep["faces"]:
+        if f["status"] == "failed":
+            lines.append(f"  face {f['id']:>4} {f['name'] or '':<12} FAILED: {f['reason']}")
+            continue
+        dev = "no FE nodes" if f["max_dist"] is None else \
+            f"to the FE nodes max {f['max_dist']:.3g} (mrms {f['mrms']:.3g})"
+        lines.append(f"  face {f['id']:>4} {f['name'] or '':<12} net {f['control_net'][0]}x"
+                     f"{f['control_net'][1]:<3} fit {f['sample_deviation']:.3g}, {dev}: "
+                     f"{f['status']}")
+    lines.append(f"B-rep: valid={m['valid']} faces={m['faces']} max edge tolerance="
+                 f"{m['max_edge_tolerance']:.3g} volume={m['volume']:.7g} (the deformed "
+                 f"mesh's {m['mesh_volume']:.7g})")
+    lines.append(f"wrote {out}")
+    return "\n".join(lines)
+
+
 def _run(args, progress):
     from .pipeline import reconstruct
 
+    if args.command == "morph":
+        return _run_morph(args, progress)
     ext = _check_outputs(args)
     rec = reconstruct(args.input, displacement=args.displacement, scale=args.scale,
                       step=args.step, progress=lambda f, m="": progress(0.8 * f, m),
@@ -329,6 +391,9 @@ def main(argv=None):
         return code
     for w in caught:
         print(f"meshcad: warning: {_one_line(w.message)}", file=sys.stderr)
+    if args.command == "morph":
+        print(_morph_summary(rec, args.output))
+        return EXIT_OK if rec.valid and not rec.failed else EXIT_PARTIAL
     print(_summary(rec, args.output))
     # A model that fails a check (OCCT's or ours) is partial even with every face built.
     invalid = rec.brep is not None and not rec.brep.valid

@@ -1,0 +1,297 @@
+"""A nodal FE field at any point of the undeformed mesh, through the elements' own shape
+functions: the displacement ``u(X)`` that morphing a CAD model needs (issue 11).
+
+Shape functions are built, per element type, from its nodes' natural coordinates (VTK's
+order, which meshio's cells follow) and the monomials of its polynomial space: with
+``V[i, b] = m_b(xi_i)``, ``N(xi) = m(xi) V^-1`` is the unique interpolant of the space, so
+``N_j(xi_i) = delta_ij`` and every polynomial of the space (linear on a tet4, quadratic
+on a tet10, triquadratic on a hex27, serendipity on a hex20) is reproduced exactly.
+
+A point is located by Newton's method on ``X(xi) = sum_j N_j(xi) X_j`` in each candidate
+element (the nearest by centroid, from a KD-tree), all candidates at once. A point inside
+no element (a curved CAD face lies off the mesh's faceted boundary by its chordal error)
+takes the element it is least outside of, with the field extrapolated a little way:
+the element's polynomial continued, which is what the FE solution says there. A point
+farther out takes the value at its closest point on the boundary.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from itertools import product
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..errors import InputError, MeshTopologyError
+
+
+def _hex_exponents(cap):
+    return [e for e in product(range(3), repeat=3) if cap(e)]
+
+
+#: Element type -> (natural coordinates of the nodes in VTK order, monomial exponents,
+#: reference domain "simplex", "cube" or "wedge").
+ELEMENTS = {
+    "tetra": ([(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1)],
+              [(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1)], "simplex"),
+    "tetra10": ([(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1), (.5, 0, 0), (.5, .5, 0),
+                 (0, .5, 0), (0, 0, .5), (.5, 0, .5), (0, .5, .5)],
+                [(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1), (2, 0, 0), (0, 2, 0),
+                 (0, 0, 2), (1, 1, 0), (1, 0, 1), (0, 1, 1)], "simplex"),
+    "hexahedron": ([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0), (0, 0, 1), (1, 0, 1),
+                    (1, 1, 1), (0, 1, 1)],
+                   _hex_exponents(lambda e: max(e) <= 1), "cube"),
+    # Serendipity: exponents up to 2, at most one of them 2.
+    "hexahedron20": ([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0), (0, 0, 1), (1, 0, 1),
+                      (1, 1, 1), (0, 1, 1), (.5, 0, 0), (1, .5, 0), (.5, 1, 0), (0, .5, 0),
+                      (.5, 0, 1), (1, .5, 1), (.5, 1, 1), (0, .5, 1), (0, 0, .5), (1, 0, .5),
+                      (1, 1, .5), (0, 1, .5)],
+                     _hex_exponents(lambda e: sum(x == 2 for x in e) <= 1), "cube"),
+    "hexahedron27": ([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0), (0, 0, 1), (1, 0, 1),
+                      (1, 1, 1), (0, 1, 1), (.5, 0, 0), (1, .5, 0), (.5, 1, 0), (0, .5, 0),
+                      (.5, 0, 1), (1, .5, 1), (.5, 1, 1), (0, .5, 1), (0, 0, .5), (1, 0, .5),
+                      (1, 1, .5), (0, 1, .5), (0, .5, .5), (1, .5, .5), (.5, 0, .5),
+                      (.5, 1, .5), (.5, .5, 0), (.5, .5, 1), (.5, .5, .5)],
+                     _hex_exponents(lambda e: True), "cube"),
+    "wedge": ([(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1), (1, 0, 1), (0, 1, 1)],
+              [(a, b, c) for c in (0, 1) for a, b in ((0, 0), (1, 0), (0, 1))], "wedge"),
+    # P2 on the triangle times P1 across, plus P1 on the triangle times t^2.
+    "wedge15": ([(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1), (1, 0, 1), (0, 1, 1),
+                 (.5, 0, 0), (.5, .5, 0), (0, .5, 0), (.5, 0, 1), (.5, .5, 1), (0, .5, 1),
+                 (0, 0, .5), (1, 0, .5), (0, 1, .5)],
+                [(a, b, c) for c in (0, 1)
+                 for a, b in ((0, 0), (1, 0), (0, 1), (2, 0), (0, 2), (1, 1))]
+                + [(0, 0, 2), (1, 0, 2), (0, 1, 2)], "wedge"),
+}
+
+
+@dataclass(frozen=True)
+class Element:
+    """One element type's shape functions ``N(xi)`` and their gradients."""
+
+    name: str
+    nodes: np.ndarray      # (k, 3) natural coordinates
+    exponents: np.ndarray  # (k, 3)
+    domain: str
+    inverse: np.ndarray    # (k, k): V^-1
+
+    @classmethod
+    def of(cls, name):
+        if name not in ELEMENTS:
+            raise InputError(f"no shape functions for {name!r} cells; the types are "
+                             f"{', '.join(ELEMENTS)}.")
+        nodes, exps, domain = ELEMENTS[name]
+        nodes, exps = np.asarray(nodes, float), np.asarray(exps, np.int64)
+        vander = np.prod(nodes[:, None, :] ** exps[None, :, :], axis=2)
+        return cls(name, nodes, exps, domain, np.linalg.inv(vander))
+
+    @property
+    def centre(self):
+        return self.nodes.mean(axis=0)
+
+    def _monomials(self, xi, exps):
+        """(m, b): the monomials ``exps`` at ``xi``, from a table of powers 0..2."""
+        powers = np.stack([np.ones_like(xi), xi, xi * xi], axis=1)  # (m, 3 powers, 3 axes)
+        return (powers[:, exps[:, 0], 0] * powers[:, exps[:, 1], 1]
+                * powers[:, exps[:, 2], 2])
+
+    def shape(self, xi):
+        """(m, k) shape function values at (m, 3) natural coordinates."""
+        return self._monomials(np.asarray(xi, float), self.exponents) @ self.inverse
+
+    def gradient(self, xi):
+        """(m, k, 3): dN_j / dxi_d (each monomial differentiated: d x^e = e x^(e-1))."""
+        xi = np.asarray(xi, float)
+        out = np.empty((len(xi), len(self.exponents), 3))
+        for d in range(3):
+            lowered = self.exponents.copy()
+            lowered[:, d] = np.maximum(lowered[:, d] - 1, 0)
+            mono = self._monomials(xi, lowered) * self.exponents[:, d]
+            out[:, :, d] = mono @ self.inverse
+        return out
+
+    def outside(self, xi):
+        """How far natural coordinates lie outside the reference element (0 inside)."""
+        r, s, t = xi[..., 0], xi[..., 1], xi[..., 2]
+        if self.domain == "cube":
+            return np.max(np.maximum(-xi, xi - 1.0), axis=-1).clip(min=0.0)
+        if self.domain == "simplex":
+            return np.max(np.stack([-r, -s, -t, r + s + t - 1.0]), axis=0).clip(min=0.0)
+        return np.max(np.stack([-r, -s, r + s - 1.0, -t, t - 1.0]), axis=0).clip(min=0.0)
+
+
+#: Newton steps in the inversion X(xi) = x: a linear map converges in one, a curved
+#: quadratic element in 3-4 from its centre; beyond that a point is far outside anyway.
+NEWTON_STEPS = 8
+#: Natural-coordinate slack for "inside" (round-off on a shared face must not leave a
+#: point in no element).
+INSIDE = 1e-9
+#: Candidate elements tried per point (nearest centroids), then more for points found in
+#: none of them.
+CANDIDATES = (4, 16, 64)
+
+
+class DisplacementField:
+    """``u(X)`` of a nodal field over the undeformed volume mesh.
+
+    Parameters
+    ----------
+    points : (n, 3) float
+        Undeformed node coordinates.
+    cells : dict[str, (c, k) int]
+        Volume cells by meshio type (the types of :data:`ELEMENTS`).
+    values : (n, d) float
+        The nodal field (the displacement).
+    """
+
+    def __init__(self, points, cells, values):
+        self.points = np.asarray(points, float)
+        self.values = np.asarray(values, float)
+        if self.values.ndim == 1:
+            self.values = self.values[:, None]
+        if len(self.values) != len(self.points):
+            raise InputError(f"the field has {len(self.values)} values for "
+                             f"{len(self.points)} nodes.")
+        self.blocks = []  # (Element, connectivity)
+        for name, conn in cells.items():
+            if name not in ELEMENTS:
+                continue
+            conn = np.asarray(conn, np.int64)
+            if len(conn):
+                self.blocks.append((Element.of(name), conn))
+        if not self.blocks:
+            raise MeshTopologyError(
+                f"no volume cells to interpolate in (cell types {', '.join(cells) or 'none'};"
+                f" shape functions exist for {', '.join(ELEMENTS)}).")
+        centres = [self.points[c].mean(axis=1) for _, c in self.blocks]
+        self._owner = np.concatenate([np.full(len(c), b) for b, (_, c) in enumerate(self.blocks)])
+        self._local = np.concatenate([np.arange(len(c)) for _, c in self.blocks])
+        self._tree = cKDTree(np.concatenate(centres))
+        self._boundary = None  # the boundary surface, for distances outside
+
+    def _invert(self, b, idx, x):
+        """Natural coordinates of points ``x`` (m, 3) in cells ``idx`` of block b."""
+        el, conn = self.blocks[b]
+        nodes = self.points[conn[idx]]  # (m, k, 3)
+        if el.domain == "simplex":
+            # The corner tet's barycentric coordinates: exact for straight-sided elements.
+            c = nodes[:, :4]
+            edges = np.transpose(c[:, 1:] - c[:, :1], (0, 2, 1))  # columns: X1-X0, ...
+            ok = np.abs(np.linalg.det(edges)) > 1e-300
+            xi = np.repeat(el.centre[None], len(x), axis=0)
+            xi[ok] = np.linalg.solve(edges[ok], (x - c[:, 0])[ok][..., None])[..., 0]
+        else:
+            xi = np.repeat(el.centre[None], len(x), axis=0)
+        live = np.arange(len(x))
+        for _ in range(NEWTON_STEPS):
+            if not len(live):
+                break
+            xl, nl = xi[live], nodes[live]
+            r = np.einsum("mk,mkd->md", el.shape(xl), nl) - x[live]
+            jac = np.einsum("mkd,mke->mde", nl, el.gradient(xl))  # dX/dxi
+            ok = np.abs(np.linalg.det(jac)) > 1e-300
+            step = np.zeros_like(xl)
+            step[ok] = np.linalg.solve(jac[ok], r[ok][..., None])[..., 0]
+            # A point far outside can send Newton away: keep it near the element.
+            xi[live] = np.clip(xl - step, -2.0, 3.0)
+            moving = np.abs(step).max(axis=1) > 1e-13
+            live = live[moving]
+        return xi
+
+    def locate(self, x):
+        """The element each point lies in (or is least outside of).
+
+        Returns
+        -------
+        block : (m,) int
+            Index into ``self.blocks``.
+        cell : (m,) int
+            Cell index within the block.
+        xi : (m, 3) float
+            Natural coordinates (slightly outside the element for a point outside the
+            mesh).
+        outside : (m,) float
+            How far outside the element's reference domain ``xi`` lies (0: inside).
+        """
+        x = np.atleast_2d(np.asarray(x, float))
+        m = len(x)
+        best = np.full(m, np.inf)
+        block = np.zeros(m, np.int64)
+        cell = np.zeros(m, np.int64)
+        xi_best = np.zeros((m, 3))
+        todo = np.arange(m)
+        total = len(self._owner)
+        for k in CANDIDATES:
+            if not len(todo):
+                break
+            k = min(k, total)
+            _, cand = self._tree.query(x[todo], k=k)
+            cand = cand.reshape(len(todo), k)
+            for b, (el, _) in enumerate(self.blocks):
+                rows, cols = np.nonzero(self._owner[cand] == b)
+                if not len(rows):
+                    continue
+                q = todo[rows]
+                idx = self._local[cand[rows, cols]]
+                xi = self._invert(b, idx, x[q])
+                out = el.outside(xi)
+                # Per point, the least-outside candidate (a stable order for ties).
+                order = np.lexsort((out, q))
+                q_sorted, first = np.unique(q[order], return_index=True)
+                pick = order[first]
+                better = out[pick] < best[q_sorted]
+                sel = q_sorted[better]
+                best[sel] = out[pick][better]
+                block[sel] = b
+                cell[sel] = idx[pick][better]
+                xi_best[sel] = xi[pick][better]
+            todo = todo[best[todo] > INSIDE]
+            if k == total:
+                break
+        return block, cell, xi_best, best
+
+    def __call__(self, x, *, extrapolate=0.5):
+        """The field at points ``x`` (m, 3) -> (m, d).
+
+        ``extrapolate``: how far outside its element (in natural coordinates) a point may
+        take the element's polynomial continued; farther, it takes the value at its
+        closest point on the mesh's boundary.
+        """
+        x = np.atleast_2d(np.asarray(x, float))
+        block, cell, xi, out = self.locate(x)
+        far = out > extrapolate
+        if np.any(far):
+            y = self._surface().closest(x[far])[1]
+            b2, c2, xi2, _ = self.locate(y)
+            block[far], cell[far], xi[far] = b2, c2, xi2
+        res = np.empty((len(x), self.values.shape[1]))
+        for b, (el, conn) in enumerate(self.blocks):
+            sel = np.flatnonzero(block == b)
+            if len(sel):
+                res[sel] = np.einsum("mk,mkd->md", el.shape(xi[sel]),
+                                     self.values[conn[cell[sel]]])
+        return res
+
+    def distance_outside(self, x):
+        """Distance from each point to the mesh's volume: 0 inside an element, else the
+        distance to the boundary surface (its facets split into triangles, so a curved
+        quadratic facet counts by its chords)."""
+        x = np.atleast_2d(np.asarray(x, float))
+        _, _, _, out = self.locate(x)
+        dist = np.zeros(len(x))
+        sel = np.flatnonzero(out > INSIDE)
+        if len(sel):
+            dist[sel] = self._surface().closest(x[sel])[0]
+        return dist
+
+    def _surface(self):
+        if self._boundary is None:
+            from .topology.boundary import boundary_surface
+            from .topology.geometry import TriangleMesh
+            from .topology.mesh import FEMesh
+
+            cells = {el.name: conn for el, conn in self.blocks}
+            b = boundary_surface(FEMesh(points=self.points, cells=cells))
+            self._boundary = TriangleMesh(b.points, b.triangles)
+        return self._boundary

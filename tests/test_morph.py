@@ -1,0 +1,189 @@
+"""meshcad morph: the CAD's own faces moved by the FE displacement (issue 11).
+
+A box with a through hole, made in OCCT and meshed by gmsh from its STEP file (tet4 and
+tet10), with an exact displacement field: ``u = (0, 0, a x^2)``, which keeps volumes
+(its Jacobian's determinant is 1), so the exact deformed part's volume is the CAD's.
+"""
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+gmsh = pytest.importorskip("gmsh")
+pytest.importorskip("OCP")
+
+import meshio  # noqa: E402
+
+from tests.helpers import run_cli  # noqa: E402
+
+A = 0.002  # the field's curvature: up to 3.2 mm of lift over the 40 mm box
+
+
+def exact(x):
+    x = np.atleast_2d(x)
+    return np.column_stack([np.zeros(len(x)), np.zeros(len(x)), A * x[:, 0] ** 2])
+
+
+def _part():
+    from OCP.BRepAlgoAPI import BRepAlgoAPI_Cut
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox, BRepPrimAPI_MakeCylinder
+    from OCP.gp import gp_Ax2, gp_Dir, gp_Pnt
+
+    box = BRepPrimAPI_MakeBox(40.0, 30.0, 20.0).Shape()
+    hole = BRepPrimAPI_MakeCylinder(gp_Ax2(gp_Pnt(20, 15, -1), gp_Dir(0, 0, 1)), 6.0, 22.0).Shape()
+    return BRepAlgoAPI_Cut(box, hole).Shape()
+
+
+def _write_cad(path, shape, scale=1.0):
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_Transform
+    from OCP.gp import gp_Pnt, gp_Trsf
+
+    from meshcad_vtk.cad.morph import faces_of
+    from meshcad_vtk.cad.step import write_step
+
+    if scale != 1.0:
+        t = gp_Trsf()
+        t.SetScale(gp_Pnt(0, 0, 0), scale)
+        shape = BRepBuilderAPI_Transform(shape, t, True).Shape()
+    write_step(shape, path, names=[(f, f"wall_{i}") for i, f in enumerate(faces_of(shape))])
+    return path
+
+
+def _mesh(step, out, order, size=5.0, shift=(0.0, 0.0, 0.0), field=True):
+    gmsh.initialize(["-noenv"])
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.model.occ.importShapes(str(step))
+        gmsh.model.occ.synchronize()
+        gmsh.option.setNumber("Mesh.MeshSizeMax", size)
+        gmsh.option.setNumber("Mesh.MeshSizeMin", size)
+        gmsh.model.mesh.generate(3)
+        if order == 2:
+            gmsh.model.mesh.setOrder(2)
+        msh = str(out) + ".msh"
+        gmsh.write(msh)
+    finally:
+        gmsh.finalize()
+    m = meshio.read(msh)
+    os.unlink(msh)
+    pts = m.points + np.asarray(shift)
+    cells = [(c.type, c.data) for c in m.cells if c.type.startswith("tetra")]
+    data = {"U": exact(m.points)} if field else {}
+    meshio.write(out, meshio.Mesh(pts, cells, point_data=data))
+    return out
+
+
+@pytest.fixture(scope="module")
+def case(tmp_path_factory):
+    d = tmp_path_factory.mktemp("morph")
+    cad = _write_cad(d / "part.step", _part())
+    return {"dir": d, "cad": cad, "tet4": _mesh(cad, d / "tet4.vtu", 1),
+            "tet10": _mesh(cad, d / "tet10.vtu", 2)}
+
+
+def _exact_gap(cad, step_path):
+    """Largest distance from the exactly deformed CAD (its triangulation's nodes moved by
+    the exact field) to the morphed STEP's faces, and the volume of the morphed solid."""
+    from meshcad_vtk.cad.brep import shape_volume
+    from meshcad_vtk.cad.morph import face_triangles, faces_of
+    from meshcad_vtk.cad.step import read_step, read_step_faces
+    from meshcad_vtk.core.topology.geometry import TriangleMesh
+
+    original = read_step(cad)
+    p0, _, _ = face_triangles(original, faces_of(original), deflection=0.01)
+    morphed, _ = read_step_faces(step_path)
+    p1, t1, _ = face_triangles(morphed, faces_of(morphed), deflection=0.002)
+    d = TriangleMesh(p1, t1).closest(p0 + exact(p0))[0]
+    return float(d.max()), float(np.sqrt(np.mean(d * d))), shape_volume(morphed)
+
+
+@pytest.mark.parametrize("kind", ["tet4", "tet10"])
+def test_morph_keeps_the_topology_and_names_and_meets_the_exact_part(kind, case, capsys):
+    from meshcad_vtk.cad.brep import count
+    from meshcad_vtk.cad.step import read_step, read_step_faces
+
+    out, rep = case["dir"] / f"{kind}.step", case["dir"] / f"{kind}.json"
+    code, stdout, err = run_cli(["morph", case["cad"], case[kind], "-o", out, "--report", rep],
+                             capsys)
+    assert code == 0, err
+    cad = read_step(case["cad"])
+    morphed, named = read_step_faces(out)
+    for kind_ in ("FACE", "EDGE", "VERTEX", "SOLID"):
+        assert count(morphed, kind_) == count(cad, kind_), kind_
+    assert sorted(n for n, _ in named) == sorted(f"wall_{i}" for i in range(7))
+    report = json.loads(rep.read_text())
+    assert report["model"]["valid"] and report["command"] == "morph"
+    gap, rms, volume = _exact_gap(case["cad"], out)
+    cad_volume = 40 * 30 * 20 - np.pi * 36 * 20
+    # The map keeps volumes: the morphed solid's is the CAD's, to the fits' tolerance.
+    assert volume == pytest.approx(cad_volume, rel=1e-5)
+    # Against the exact deformed part: the tet10 field is exact in straight elements
+    # (quadratic), off by its curved ones' mapping at the hole; tet4's is piecewise
+    # linear, off by O(h^2 a) = 5^2 * 0.002 / 8 = 6e-3 between nodes.
+    assert gap < {"tet4": 2e-2, "tet10": 2e-3}[kind], gap
+    # Far closer to the part's volume than the deformed mesh's facets (their chordal
+    # error at the hole: 6 (1 - cos(pi / n)) for n segments round it).
+    assert report["model"]["mesh_volume"] != pytest.approx(cad_volume, rel=1e-3)
+    assert abs(volume - cad_volume) < 0.05 * abs(report["model"]["mesh_volume"] - cad_volume)
+
+
+def test_a_cad_in_metres_is_named_by_its_factor(case, capsys):
+    cad_m = _write_cad(case["dir"] / "part_m.step", _part(), scale=0.001)
+    out = case["dir"] / "m.step"
+    code, _, err = run_cli(["morph", cad_m, case["tet4"], "-o", out], capsys)
+    assert code == 2 and "1000" in err and " m " in err.replace("in m", " m "), err
+    assert len(err.strip().splitlines()) == 1 and not out.exists()
+
+
+def test_a_mesh_moved_off_its_cad_is_refused_with_the_distance(case, capsys):
+    moved = _mesh(case["cad"], case["dir"] / "moved.vtu", 1, shift=(5.0, 0.0, 0.0))
+    out = case["dir"] / "moved.step"
+    code, _, err = run_cli(["morph", case["cad"], moved, "-o", out], capsys)
+    assert code == 2 and "mesh nodes lie up to 5" in err, err
+    assert len(err.strip().splitlines()) == 1 and not out.exists()
+
+
+def test_another_part_is_refused(case, capsys):
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox
+
+    other = _write_cad(case["dir"] / "box.step", BRepPrimAPI_MakeBox(40.0, 30.0, 20.0).Shape())
+    out = case["dir"] / "other.step"
+    code, _, err = run_cli(["morph", other, case["tet4"], "-o", out], capsys)
+    assert code == 2 and "not the mesh of this CAD" in err, err
+    assert not out.exists()
+
+
+def test_a_mesh_without_displacement_points_to_reconstruct(case, capsys):
+    bare = _mesh(case["cad"], case["dir"] / "bare.vtu", 1, field=False)
+    out = case["dir"] / "bare.step"
+    code, _, err = run_cli(["morph", case["cad"], bare, "-o", out], capsys)
+    assert code == 2 and "meshcad reconstruct" in err, err
+    assert err.strip().splitlines()[-1].startswith("meshcad: error:")
+    assert not out.exists()
+
+
+def test_a_face_that_cannot_be_morphed_is_reported_and_the_rest_carries_on(case, capsys,
+                                                                         monkeypatch):
+    import meshcad_vtk.cad.morph as cm
+    from meshcad_vtk.errors import FitError
+
+    real = cm.fit_grid_surface
+    calls = []
+
+    def flaky(*a, **k):
+        calls.append(1)
+        if len(calls) == 3:
+            raise FitError("synthetic failure")
+        return real(*a, **k)
+
+    monkeypatch.setattr(cm, "fit_grid_surface", flaky)
+    out, rep = case["dir"] / "flaky.step", case["dir"] / "flaky.json"
+    code, _, err = run_cli(["morph", case["cad"], case["tet10"], "-o", out, "--report", rep],
+                        capsys)
+    assert code == 3, err
+    faces = json.loads(rep.read_text())["faces"]
+    assert [f["status"] for f in faces].count("failed") == 1
+    assert "synthetic failure" in next(f["reason"] for f in faces if f["status"] == "failed")
+    assert out.exists()  # what was morphed is written; the model check says it is not whole
