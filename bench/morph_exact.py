@@ -7,7 +7,7 @@ exactly deformed CAD (its triangulation's nodes moved by u):
 
 - ``field``: the FE field's own interpolation error at the CAD's points (max |u_h - u|):
   what no morph can beat;
-- ``mesh``: the deformed FE boundary's distance to the exact part (its nodes are exact;
+- ``mesh``: the exact part's distance to the deformed FE boundary (its nodes are exact;
   its facets carry the chordal error);
 - ``morph`` and ``reconstruct``: their STEP faces' distance to the exact part (max and
   RMS over the exact part's points), their volume error, and wall seconds.
@@ -33,14 +33,28 @@ import test_morph as tm  # noqa: E402  (the test's part, mesh and field)
 
 
 def _gap_to_exact(exact_pts, step):
+    """Distances from the exact part's points to a STEP file's faces: the nearest face by
+    a coarse triangulation, then the true projection onto its surface (OCCT's, per point:
+    a triangulation fine enough to measure 1e-5 would take gigabytes)."""
+    from OCP.BRep import BRep_Tool
+    from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
+    from OCP.gp import gp_Pnt
+
     from meshcad_vtk.cad.brep import shape_volume
     from meshcad_vtk.cad.morph import face_triangles, faces_of
     from meshcad_vtk.cad.step import read_step
     from meshcad_vtk.core.topology.geometry import TriangleMesh
 
     shape = read_step(step)
-    p, t, _ = face_triangles(shape, faces_of(shape), deflection=0.002)
-    d = TriangleMesh(p, t).closest(exact_pts)[0]
+    faces = faces_of(shape)
+    p, t, owner = face_triangles(shape, faces, deflection=0.05)
+    coarse, _, tri, _ = TriangleMesh(p, t).closest(exact_pts)
+    surfaces = [BRep_Tool.Surface_s(f) for f in faces]
+    d = coarse.copy()
+    for i, (x, f) in enumerate(zip(exact_pts, owner[tri])):
+        proj = GeomAPI_ProjectPointOnSurf(gp_Pnt(*map(float, x)), surfaces[f])
+        if proj.NbPoints():
+            d[i] = min(d[i], proj.LowerDistance())
     return float(d.max()), float(np.sqrt(np.mean(d * d))), shape_volume(shape)
 
 
@@ -48,7 +62,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=float, nargs="+", default=[5.0, 2.5])
     args = ap.parse_args()
-    from meshcad_vtk.cad.morph import face_triangles, faces_of
+    from meshcad_vtk.cad.morph import face_grid, faces_of
     from meshcad_vtk.cad.step import read_step
     from meshcad_vtk.core.field import DisplacementField
     from meshcad_vtk.core.topology.boundary import boundary_surface
@@ -62,10 +76,11 @@ def main():
         d = Path(tmp)
         cad = tm._write_cad(d / "part.step", tm._part())
         shape = read_step(cad)
-        x0, _, _ = face_triangles(shape, faces_of(shape), deflection=0.005)
+        # The exact part as dense points: each face's (u, v) grid on the trimmed face,
+        # moved by the exact field (a plane's own triangulation is too coarse for that).
+        x0 = np.concatenate([g[2].reshape(-1, 3)[g[5].ravel()]
+                             for g in map(face_grid, faces_of(shape))])
         exact_pts = x0 + tm.exact(x0)
-        fine = face_triangles(shape, faces_of(shape), deflection=0.002)
-        exact_surface = TriangleMesh(fine[0] + tm.exact(fine[0]), fine[1])
         for h in args.sizes:
             for order, kind in ((1, "tet4"), (2, "tet10")):
                 vtu = tm._mesh(cad, d / f"{kind}_{h}.vtu", order, size=h)
@@ -75,9 +90,9 @@ def main():
                                           mesh.points - mesh.reference_points)
                 field_err = float(np.linalg.norm(field(x0) - tm.exact(x0), axis=1).max())
                 b = boundary_surface(mesh)
-                # The facets' error: their points (nodes and centroids) to the exact part.
-                cen = b.points[b.triangles].mean(axis=1)
-                mesh_err = float(exact_surface.closest(np.concatenate([b.points, cen]))[0].max())
+                # The facets' error: the exact part's points to the deformed facets.
+                mesh_err = float(TriangleMesh(mesh.points[b.node_index], b.triangles)
+                                 .closest(exact_pts)[0].max())
                 row = {"case": f"{kind} h={h:g}", "nodes": len(mesh.points), "field": field_err,
                        "mesh": mesh_err}
                 for cmd in ("morph", "reconstruct"):

@@ -318,9 +318,10 @@ def _morph_summary(res, out):
             continue
         dev = "no FE nodes" if f["max_dist"] is None else \
             f"to the FE nodes max {f['max_dist']:.3g} (mrms {f['mrms']:.3g})"
-        lines.append(f"  face {f['id']:>4} {f['name'] or '':<12} net {f['control_net'][0]}x"
-                     f"{f['control_net'][1]:<3} fit {f['sample_deviation']:.3g}, {dev}: "
-                     f"{f['status']}")
+        what = (f"net {f['control_net'][0]}x{f['control_net'][1]:<3}" if f["control_net"]
+                else "moved rigidly")
+        lines.append(f"  face {f['id']:>4} {f['name'] or '':<12} {what} fit "
+                     f"{f['sample_deviation']:.3g}, {dev}: {f['status']}")
     lines.append(f"B-rep: valid={m['valid']} faces={m['faces']} max edge tolerance="
                  f"{m['max_edge_tolerance']:.3g} volume={m['volume']:.7g} (the deformed "
                  f"mesh's {m['mesh_volume']:.7g})")

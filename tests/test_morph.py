@@ -187,3 +187,30 @@ def test_a_face_that_cannot_be_morphed_is_reported_and_the_rest_carries_on(case,
     assert [f["status"] for f in faces].count("failed") == 1
     assert "synthetic failure" in next(f["reason"] for f in faces if f["status"] == "failed")
     assert out.exists()  # what was morphed is written; the model check says it is not whole
+
+
+def test_faces_the_field_moves_rigidly_keep_their_analytic_surfaces(case, capsys):
+    """u = (0, 0, a x^2) leaves the face x = 0 where it is and lifts the face x = 40 by
+    a constant: both stay planes (moved), every other face becomes a B-spline."""
+    from OCP.BRepAdaptor import BRepAdaptor_Surface
+    from OCP.GeomAbs import GeomAbs_Plane
+
+    from meshcad_vtk.cad.morph import faces_of
+    from meshcad_vtk.cad.step import read_step
+
+    out, rep = case["dir"] / "rigid.step", case["dir"] / "rigid.json"
+    code, _, err = run_cli(["morph", case["cad"], case["tet10"], "-o", out, "--report", rep],
+                           capsys)
+    assert code == 0, err
+    faces = json.loads(rep.read_text())["faces"]
+    kept = [f["name"] for f in faces if f["kind"] == "analytic_moved"]
+    assert len(kept) == 2
+    planes = 0
+    for face in faces_of(read_step(out)):
+        ad = BRepAdaptor_Surface(face)
+        if ad.GetType() == GeomAbs_Plane:
+            planes += 1
+            x = ad.Value(0.5 * (ad.FirstUParameter() + ad.LastUParameter()),
+                         0.5 * (ad.FirstVParameter() + ad.LastVParameter()))
+            assert min(abs(x.X()), abs(x.X() - 40.0)) < 1e-9  # the x = 0 or x = 40 face
+    assert planes == 2

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..core.morph import fit_grid_surface, fit_param_curve
+from ..core.morph import fit_grid_surface, fit_param_curve, rigid_motion
 from ..errors import KernelError, MeshcadError
 from .occ import to_occ_curve, to_occ_surface
 
@@ -67,7 +67,7 @@ def faces_of(shape):
     return [TopoDS.Face_s(f) for f in _map(shape, "face")]
 
 
-def _face_grid(face):
+def face_grid(face):
     """(u, v, points (nu, nv, 3), domain, periodic, inside (nu, nv)) of a face's (u, v)
     box; ``inside``: the samples on the trimmed face (or on its border)."""
     from OCP.BRepAdaptor import BRepAdaptor_Surface
@@ -145,7 +145,7 @@ def morph_shape(shape, displacement, *, tolerance, names=None):
     out = Morphed(shape=new)
 
     # 1. Every sample from the undeformed copy, every displacement in one call.
-    grids = [_face_grid(f) for f in faces]
+    grids = [face_grid(f) for f in faces]
     curves = [None if BRep_Tool.Degenerated_s(e) else _edge_samples(e) for e in edges]
     vpts = np.array([[p.X(), p.Y(), p.Z()] for p in (BRep_Tool.Pnt_s(v) for v in verts)])
     chunks = [g[2].reshape(-1, 3) for g in grids] + [c[1] for c in curves if c] + [vpts]
@@ -153,11 +153,19 @@ def morph_shape(shape, displacement, *, tolerance, names=None):
     moved = np.concatenate(chunks) + displacement(np.concatenate(chunks))
     parts = [moved[a:b] for a, b in zip(sizes[:-1], sizes[1:])]
 
-    # 2. The fits.
+    # 2. The fits; a face (edge) whose samples move rigidly, within the tolerance, keeps
+    # its own surface (curve) moved by that motion: a plane stays a plane.
     surfaces = []
     for i, (u, v, pts, domain, periodic, inside) in enumerate(grids):
         rec = MorphedFace(index=i, name=names[i] if i < len(names) else f"face_{i + 1}")
         out.faces.append(rec)
+        on = inside.ravel()
+        rot, shift, residual = rigid_motion(pts.reshape(-1, 3)[on], parts[i][on])
+        if residual <= tolerance:
+            surf0 = BRep_Tool.Surface_s(faces[i])  # with the face's location applied
+            surfaces.append(surf0.Transformed(_trsf(rot, shift)))
+            rec.kind, rec.sample_deviation = "analytic_moved", residual
+            continue
         try:
             surf, dev = fit_grid_surface(u, v, parts[i].reshape(pts.shape), domain=domain,
                                          tolerance=tolerance, periodic=periodic, inside=inside)
@@ -174,11 +182,18 @@ def morph_shape(shape, displacement, *, tolerance, names=None):
         surfaces.append(occ)
     k = len(grids)
     new_curves = []
-    for c in curves:
+    for e, c in zip(edges, curves):
         if c is None:
             new_curves.append(None)
             continue
-        t, _, domain, periodic = c
+        t, pts, domain, periodic = c
+        rot, shift, residual = rigid_motion(pts, parts[k])
+        if residual <= tolerance:
+            curve0 = BRep_Tool.Curve_s(e, 0.0, 0.0)  # the edge's location applied
+            new_curves.append(curve0.Transformed(_trsf(rot, shift)))
+            out.max_edge_deviation = max(out.max_edge_deviation, residual)
+            k += 1
+            continue
         curve, dev = fit_param_curve(t, parts[k], domain=domain, tolerance=tolerance,
                                      periodic=periodic)
         out.max_edge_deviation = max(out.max_edge_deviation, dev)
@@ -238,6 +253,17 @@ def _edge_kind():
     from OCP.TopAbs import TopAbs_EDGE
 
     return TopAbs_EDGE
+
+
+def _trsf(rot, shift):
+    """A gp_Trsf of the rigid motion x -> rot x + shift."""
+    from OCP.gp import gp_Trsf
+
+    t = gp_Trsf()
+    r = np.asarray(rot, float)
+    d = np.asarray(shift, float)
+    t.SetValues(*r[0], d[0], *r[1], d[1], *r[2], d[2])
+    return t
 
 
 def face_triangles(shape, faces, *, deflection):
