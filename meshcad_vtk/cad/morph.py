@@ -129,7 +129,7 @@ def morph_shape(shape, displacement, *, tolerance, names=None):
     from OCP.BRepBuilderAPI import BRepBuilderAPI_Copy
     from OCP.BRepLib import BRepLib
     from OCP.gp import gp_Pnt
-    from OCP.TopAbs import TopAbs_FORWARD, TopAbs_REVERSED
+    from OCP.TopAbs import TopAbs_EDGE, TopAbs_FORWARD, TopAbs_REVERSED
     from OCP.TopExp import TopExp_Explorer
     from OCP.TopLoc import TopLoc_Location
     from OCP.TopoDS import TopoDS
@@ -217,7 +217,7 @@ def morph_shape(shape, displacement, *, tolerance, names=None):
         old = BRep_Tool.Surface_s(f, old_loc)
         # Pcurves as stored: on a reversed face OCCT hands out a seam's two the other way.
         ff = TopoDS.Face_s(f.Oriented(TopAbs_FORWARD))
-        exp = TopExp_Explorer(f, _edge_kind())
+        exp = TopExp_Explorer(f, TopAbs_EDGE)
         seen = []
         while exp.More():
             e = TopoDS.Edge_s(exp.Current())
@@ -247,12 +247,6 @@ def morph_shape(shape, displacement, *, tolerance, names=None):
     BRepLib.UpdateTolerances_s(new, False)
     out.occ_faces = faces
     return out
-
-
-def _edge_kind():
-    from OCP.TopAbs import TopAbs_EDGE
-
-    return TopAbs_EDGE
 
 
 def _trsf(rot, shift):

@@ -33,7 +33,7 @@ def _design(n, k, periodic, x, lo, hi):
     return b, lo + (hi - lo) * t
 
 
-def _sizes(k, samples, periodic):
+def _sizes(k, samples):
     """Control counts to try, smallest first: from the least the degree allows to what
     the samples can determine (half of them, so that the fit stays a smoothing one)."""
     lo = k + 1
@@ -80,7 +80,7 @@ def fit_grid_surface(u, v, points, *, domain, tolerance, degree=3, periodic=(Fal
         raise InputError("no sample lies on the face.")
     u0, u1, v0, v1 = domain
     ku = kv = int(degree)
-    su, sv = _sizes(ku, len(u), periodic[0]), _sizes(kv, len(v), periodic[1])
+    su, sv = _sizes(ku, len(u)), _sizes(kv, len(v))
     best = None
     for r in range(max(len(su), len(sv))):
         nu, nv = su[min(r, len(su) - 1)], sv[min(r, len(sv) - 1)]
@@ -122,7 +122,7 @@ def fit_param_curve(t, points, *, domain, tolerance, degree=3, periodic=False):
     t0, t1 = domain
     k = int(degree)
     best = None
-    for n in _sizes(k, len(t), periodic):
+    for n in _sizes(k, len(t)):
         b, knots = _design(n, k, periodic, t, t0, t1)
         c = np.linalg.lstsq(b, q, rcond=None)[0]
         dev = float(np.linalg.norm(b @ c - q, axis=1).max())
