@@ -3,6 +3,8 @@
 The public API::
 
     reconstruct(source, options=None, **overrides) -> Reconstruction
+    morph(cad, source, *, displacement=None, scale=1.0, step=None, tolerance=None) -> Morph
+        # the original CAD (STEP) moved by the FE displacement; .write_step(path)
         # source: a file, an FEMesh or a VTK/pyvista dataset; options: FitOptions
         # .faces .surfaces .report() .build_brep() .write_step(path) .write_vtm(path)
         # .to_pyvista()
@@ -33,7 +35,7 @@ from .errors import (
 )
 
 __all__ = [
-    "__version__", "reconstruct", "Reconstruction", "FitOptions", "OPTIONS", "read_fe",
+    "__version__", "reconstruct", "Reconstruction", "morph", "FitOptions", "OPTIONS", "read_fe",
     "faces_from_mesh", "Face", "fit_surface", "FitReport", "BSplineSurface", "FEMesh",
     "FieldError", "FitError", "InputError", "KernelError", "MeshcadError", "MeshcadWarning",
     "MeshReadError", "MeshTopologyError", "ParametrizationError",
@@ -45,7 +47,7 @@ def __getattr__(name):
         from .io import read_fe
 
         return read_fe
-    if name in ("reconstruct", "Reconstruction"):
+    if name in ("reconstruct", "Reconstruction", "morph"):
         from . import pipeline
 
         return getattr(pipeline, name)

@@ -281,88 +281,15 @@ def reconstruct(source, options=None, *, displacement=None, scale=1.0, step=None
 
 
 # --------------------------------------------------------------------------------------
-# morph: the original CAD moved by the FE displacement (issue 11)
+# morph: the original CAD moved by the FE displacement (issue 11; the work is cad.morph)
 # --------------------------------------------------------------------------------------
+def __getattr__(name):
+    # Morph lives with OCCT (cad.morph), which loading the pipeline must not load.
+    if name == "Morph":
+        from .cad.morph import Morph
 
-#: Mesh nodes must lie on the CAD's faces within this fraction of the mesh's diagonal
-#: (what meshers leave is round-off; the CAD's own triangulation, at a fifth of it,
-#: adds its chordal error): else the mesh is not this CAD's, or is offset or scaled.
-MATCH = 1e-3
-#: Scale factors tried when the mesh does not match: cm, inch and m against mm, both ways.
-UNIT_FACTORS = {10.0: ("cm", "mm"), 25.4: ("in", "mm"), 1000.0: ("m", "mm"),
-                0.1: ("mm", "cm"), 1 / 25.4: ("mm", "in"), 0.001: ("mm", "m")}
-#: Volume cells the displacement is interpolated in.
-_VOLUME_TYPES = ("tetra", "tetra10", "hexahedron", "hexahedron20", "hexahedron27",
-                 "wedge", "wedge15")
-
-
-@dataclass
-class Morph:
-    """The result of :func:`morph`: the CAD's shape moved by the FE displacement, with
-    per-face figures (``faces``: :class:`~meshcad_vtk.cad.morph.MorphedFace` plus the
-    deviation to the deformed FE boundary)."""
-
-    cad: str
-    mesh: FEMesh
-    morphed: object  # cad.morph.Morphed
-    tolerance: float
-    match_distance: float
-    deviations: dict  # face index -> {"max_dist", "mrms", "nodes"}
-    valid: bool = False
-    problems: tuple = ()
-    volume: float | None = None
-    mesh_volume: float | None = None
-    step: dict | None = None
-    units: str = "mm"
-    timings: dict | None = None
-
-    @property
-    def failed(self):
-        return [f for f in self.morphed.faces if f.status == "failed"]
-
-    def report(self):
-        faces = []
-        for f in self.morphed.faces:
-            d = self.deviations.get(f.index, {})
-            faces.append({"id": f.index + 1, "name": f.name, "kind": f.kind,
-                          "control_net": list(f.control_net),
-                          "sample_deviation": f.sample_deviation,
-                          "max_dist": d.get("max_dist"), "mrms": d.get("mrms"),
-                          "nodes": d.get("nodes", 0), "status": f.status, "reason": f.reason})
-        return {"tool": "meshcad", "version": __version__, "command": "morph",
-                "cad": os.path.basename(self.cad),
-                "input": os.path.basename(self.mesh.source) if self.mesh.source else "",
-                "displacement": self.mesh.displacement, "scale": self.mesh.scale,
-                "units": self.units, "tolerance": self.tolerance,
-                "model": {"valid": self.valid, "faces": len(self.morphed.faces),
-                          "problems": list(self.problems), "volume": self.volume,
-                          "mesh_volume": self.mesh_volume,
-                          "match_distance": self.match_distance,
-                          "max_edge_deviation": self.morphed.max_edge_deviation,
-                          "max_edge_tolerance": self.step["max_edge_tolerance"] if self.step else None},
-                "timings": {k: round(v, 4) for k, v in (self.timings or {}).items()},
-                "faces": faces}
-
-    def write_step(self, path, *, schema="ap214", units="mm"):
-        """Write the morphed shape as STEP with the CAD's face names (atomically)."""
-        from .cad.step import write_step
-
-        names = [(f, r.name) for f, r in zip(self.morphed.occ_faces, self.morphed.faces)
-                 if r.name]
-        self.step = write_step(self.morphed.shape, path, names=names, schema=schema,
-                               units=units, source=self.cad)
-        self.units = units
-        return self.step
-
-    def write_report(self, path):
-        from .io.write import atomic_write_text
-
-        atomic_write_text(path, json.dumps(self.report(), indent=2, default=_json_default))
-
-
-def _closed_volume(points, triangles):
-    p = points[triangles]
-    return float(np.einsum("ij,ij->i", p[:, 0], np.cross(p[:, 1], p[:, 2])).sum() / 6.0)
+        return Morph
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def morph(cad, source, *, displacement=None, scale=1.0, step=None, tolerance=None,
@@ -373,17 +300,20 @@ def morph(cad, source, *, displacement=None, scale=1.0, step=None, tolerance=Non
     ----------
     cad : str or path-like
         The CAD the mesh was made from (STEP).
-    source : str, path-like or FEMesh
+    source : str, path-like, FEMesh, or a VTK / pyvista dataset
         An FE result with its undeformed coordinates and a displacement field.
     displacement, scale, step
         As for :func:`reconstruct`.
     tolerance : float, optional
         Fit tolerance of the morphed surfaces against the displaced CAD samples; default
         1e-5 of the CAD's diagonal.
+    progress : callable(fraction, message), optional
 
     Returns
     -------
-    Morph
+    meshcad_vtk.cad.morph.Morph
+        ``.morphed.shape`` (the OCCT shape), ``.faces``, ``.report()``,
+        ``.write_step(path)``, ``.write_report(path)``.
 
     Raises
     ------
@@ -392,87 +322,9 @@ def morph(cad, source, *, displacement=None, scale=1.0, step=None, tolerance=Non
         or a mesh that does not lie on the CAD (another part, offset, or another unit:
         the message says which factor fits).
     """
-    from .cad.brep import check_problems, shape_volume
-    from .cad.morph import face_triangles, faces_of, morph_shape
-    from .cad.step import read_step_faces
-    from .core.field import DisplacementField
-    from .core.topology.boundary import boundary_surface
-    from .core.topology.geometry import TriangleMesh
+    from .cad.morph import morph_mesh
 
     t0 = time.perf_counter()
-    progress = progress or (lambda f, m="": None)
     mesh = _mesh_of(source, displacement, scale, step)
-    if mesh.reference_points is None:
-        raise InputError(
-            f"{mesh.source or 'the mesh'}: holds no displacement field, only coordinates; a "
-            "morph moves the CAD by the displacement from the undeformed mesh. For a "
-            "deformed mesh alone use meshcad reconstruct.")
-    cells = {t: c for t, c in mesh.cells.items() if t in _VOLUME_TYPES}
-    field = DisplacementField(mesh.reference_points, cells, mesh.points - mesh.reference_points)
-    shape, named = read_step_faces(cad)
-    cad_faces = faces_of(shape)  # in the order the morph keeps
-    names = [next((n for n, g in named if g.IsSame(f)), "") for f in cad_faces]
-    timings = {"read": time.perf_counter() - t0}
-    progress(0.1, "match")
-
-    # The match: undeformed boundary nodes onto the CAD's faces.
-    t1 = time.perf_counter()
-    ref = FEMesh(points=mesh.reference_points, cells=cells)
-    bnd = boundary_surface(ref)
-    diag = float(np.linalg.norm(np.ptp(bnd.points, axis=0)))
-    cp, ct, owner = face_triangles(shape, cad_faces, deflection=MATCH * diag / 5)
-    cad_diag = float(np.linalg.norm(np.ptp(cp, axis=0)))
-    allowed = MATCH * diag
-    box = np.array([bnd.points.min(axis=0), bnd.points.max(axis=0)])
-
-    def fits_at(f):
-        """Mesh and CAD (scaled by f) span the same box and the nodes lie on the CAD."""
-        cad_box = np.array([cp.min(axis=0), cp.max(axis=0)]) * f
-        return (np.abs(cad_box - box).max() <= allowed
-                and TriangleMesh(cp * f, ct).closest(bnd.points)[0].max() <= allowed)
-
-    dist, _, tri, _ = TriangleMesh(cp, ct).closest(bnd.points)
-    far = float(dist.max())
-    if far > allowed or not fits_at(1.0):
-        factors = [f for f in UNIT_FACTORS if fits_at(f)]
-        if factors:
-            f = factors[0]
-            a, b = UNIT_FACTORS[f]
-            raise InputError(
-                f"{cad}: the mesh fits the CAD only after scaling the CAD by {f:g}: CAD "
-                f"coordinates in {a} and the mesh's in {b}? Rescale one of them.")
-        raise InputError(
-            f"{cad}: mesh nodes lie up to {far:.3g} from the CAD faces (allowed "
-            f"{allowed:.3g}, {MATCH:g} of the mesh's diagonal), or the two span different "
-            "boxes: not the mesh of this CAD, or moved from it.")
-    node_face = owner[tri]
-    timings["match"] = time.perf_counter() - t1
-    progress(0.2, "morph")
-
-    t2 = time.perf_counter()
-    tol = tolerance if tolerance is not None else 1e-5 * cad_diag
-    morphed = morph_shape(shape, field, tolerance=tol, names=names)
-    timings["morph"] = time.perf_counter() - t2
-    progress(0.7, "check")
-
-    # Figures: each face against its deformed FE nodes; the model's validity and volume.
-    t3 = time.perf_counter()
-    problems = tuple(check_problems(morphed.shape))
-    mp, mt, mo = face_triangles(morphed.shape, morphed.occ_faces, deflection=tol)
-    moved = mesh.points[bnd.node_index]
-    deviations = {}
-    for i in range(len(morphed.faces)):
-        sel = np.flatnonzero(node_face == i)
-        tris = mt[mo == i]
-        if not len(sel) or not len(tris):
-            continue
-        d = TriangleMesh(mp, tris).closest(moved[sel])[0]
-        deviations[i] = {"max_dist": float(d.max()), "mrms": float(np.sqrt(np.mean(d * d))),
-                         "nodes": int(len(sel))}
-    volume = shape_volume(morphed.shape)
-    mesh_vol = _closed_volume(moved, bnd.triangles)
-    timings["check"] = time.perf_counter() - t3
-    progress(1.0, "done")
-    return Morph(cad=os.fspath(cad), mesh=mesh, morphed=morphed, tolerance=tol,
-                 match_distance=far, deviations=deviations, valid=not problems,
-                 problems=problems, volume=volume, mesh_volume=mesh_vol, timings=timings)
+    return morph_mesh(cad, mesh, tolerance=tolerance, progress=progress,
+                      read_time=time.perf_counter() - t0)

@@ -11,8 +11,8 @@ strings that stand for "let meshcad choose" (``(auto)``) are passed on as ``""``
 
 Proxies (the ``paraview.simple`` names): ``MeshcadFEReader`` (File > Open: .inp .med .msh
 .frd .exo/.e .xdmf), and under Filters > meshcad ``MeshcadBoundaryFaces``,
-``MeshcadWaltonRefine``, ``MeshcadFitFaces``; File > Save Data offers ``STEP (meshcad)``
-(.step, .stp) for the fitted faces.
+``MeshcadWaltonRefine``, ``MeshcadFitFaces``, ``MeshcadMorphCAD``; File > Save Data
+offers ``STEP (meshcad)`` (.step, .stp) for the fitted or morphed faces.
 """
 
 from paraview.util.vtkAlgorithm import smdomain, smhint, smproperty, smproxy
@@ -299,10 +299,56 @@ class MeshcadFitFaces(_filters.FitFaces):
         return super().SetJobs(jobs)
 
 
+@smproxy.filter(name="MeshcadMorphCAD", label="Meshcad Morph CAD")
+@smhint.xml(_CATEGORY)
+@_proxy_doc("Moves the original CAD's own faces by the FE displacement.",
+            "Input: the FE result (the meshcad reader's output, or another reader's with "
+            "its displacement array). CAD File: the STEP file the mesh was made from. "
+            "Output: one block per CAD face, named face_<id>, with the point array "
+            "deviation (distance to the deformed FE boundary); the CAD's topology and "
+            "face names at every time step. Save it as STEP with File > Save Data.")
+@smproperty.input(name="Input", port_index=0)
+@smdomain.datatype(dataTypes=["vtkDataSet"], composite_data_supported=False)
+@smdomain.xml('<InputArrayDomain name="vector_point_arrays" attribute_type="point" '
+              'number_of_components="3" optional="1"/>')
+class MeshcadMorphCAD(_filters.MorphCAD):
+    @smproperty.stringvector(name="CADFileName", default_values="")
+    @smdomain.filelist()
+    @smhint.filechooser(extensions=["step", "stp"], file_description="STEP (the original CAD)")
+    @_doc("The STEP file the FE mesh was made from.")
+    def SetCADFileName(self, name):
+        return super().SetCADFileName(_text(name))
+
+    @smproperty.stringvector(name="Displacement", default_values=AUTO)
+    @smdomain.xml(f'<ArrayListDomain name="array_list" attribute_type="Vectors" '
+                  f'input_domain_name="vector_point_arrays" none_string="{AUTO}">'
+                  f'<RequiredProperties><Property name="Input" function="Input"/>'
+                  f'</RequiredProperties></ArrayListDomain>')
+    @_doc("Displacement field of the input (a 3-component point array), for results "
+          "opened with ParaView's own readers. (auto): the meshcad reader's own field, "
+          "else one named U, DISP, displacement, ...")
+    def SetDisplacement(self, name):
+        return super().SetDisplacement(_auto(_text(name)))
+
+    @smproperty.doublevector(name="Scale", default_values=1.0)
+    @smdomain.doublerange(min=0.0)
+    @_doc("Factor on the displacement field (> 0).")
+    def SetScale(self, scale):
+        return super().SetScale(scale)
+
+    @smproperty.doublevector(name="Tolerance", default_values=0.0)
+    @smdomain.doublerange(min=0.0)
+    @_doc("Largest distance of a morphed face from its displaced CAD samples. 0: "
+          "automatic (1e-5 of the CAD's diagonal).")
+    def SetTolerance(self, tolerance):
+        return super().SetTolerance(tolerance)
+
+
 @smproxy.writer(name="MeshcadSTEPWriter", label="Meshcad STEP Writer",
                 extensions=["step", "stp"], file_description="STEP (meshcad)",
                 supports_parallel=True)
-@_proxy_doc("Writes the fitted faces as a STEP B-rep (trimmed, sewn, solids where closed).")
+@_proxy_doc("Writes the fitted faces as a STEP B-rep (trimmed, sewn, solids where closed), "
+            "or the morphed CAD as it is.")
 @smproperty.input(name="Input", port_index=0)
 @smdomain.datatype(dataTypes=["vtkMultiBlockDataSet"], composite_data_supported=True)
 class MeshcadSTEPWriter(_filters.STEPWriter):

@@ -10,12 +10,15 @@ written the way solvers write them:
 * ``<part>_<order>.msh``         gmsh 4.1 written by gmsh itself, triangles carrying
                                  gmsh:physical / gmsh:geometrical, ``U`` as $NodeData
 * ``block_hole_ccx.inp/.frd``    a CalculiX deck and result (only when ``ccx`` exists)
+* ``<part>.step``                the part's CAD as gmsh writes it (OpenCASCADE's STEP
+                                 writer), the geometry every mesh of that part was made
+                                 from: ``meshcad morph <part>.step <result>``
 
 and a ``manifest.json`` describing each file (tests read it).
 
 Run with the venv that has gmsh, scikit-fem and meshio::
 
-    .venv/bin/python sample_data/make_samples.py [--out DIR] [--no-ccx]
+    .venv/bin/python sample_data/make_samples.py [--out DIR] [--no-ccx] [--cad-only]
 
 The output is deterministic: fixed geometry, fixed mesh sizes, one gmsh thread, and the
 load scaled so that the largest displacement is a fixed fraction of the part's size.
@@ -149,6 +152,35 @@ PARTS = {
     "l_bracket": (build_l_bracket, "filleted L-bracket with two through holes",
                   {1: (2.5, 5.0), 2: (3.0, 6.0)}),
 }
+
+
+# --------------------------------------------------------------------------- CAD
+
+#: The STEP header's time stamp, pinned so that the bytes do not depend on the day.
+_STAMP = "2026-01-01T00:00:00"
+
+
+def write_cad(builder, path: Path, name: str):
+    """The part's OpenCASCADE model as gmsh writes it to STEP (the geometry its meshes
+    lie on), with the header's time stamp pinned."""
+    import re
+
+    gmsh.model.add(f"{name}_cad")
+    builder()
+    gmsh.write(str(path))
+    text = path.read_text()
+    text = re.sub(r"(FILE_NAME\('[^']*',)'[^']*'", rf"\1'{_STAMP}'", text, count=1)
+    path.write_text(text)
+    gmsh.model.remove()
+
+
+def write_all_cad(out: Path):
+    """``<part>.step`` of every part, the CalculiX block's among them."""
+    parts = {name: builder for name, (builder, _, _) in PARTS.items()}
+    parts["block_hole"] = build_block_hole
+    for name, builder in parts.items():
+        write_cad(builder, out / f"{name}.step", name)
+    return sorted(f"{name}.step" for name in parts)
 
 
 # --------------------------------------------------------------------------- meshing
@@ -456,10 +488,21 @@ def main(argv=None):
     ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent,
                     help="output directory (default: the folder of this script)")
     ap.add_argument("--no-ccx", action="store_true", help="skip the CalculiX sample")
+    ap.add_argument("--cad-only", action="store_true",
+                    help="write only the parts' STEP files (the meshes stay as they are)")
     args = ap.parse_args(argv)
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
+    if args.cad_only:
+        gmsh.initialize()
+        gmsh.option.setNumber("General.Terminal", 0)
+        try:
+            names = write_all_cad(out)
+        finally:
+            gmsh.finalize()
+        print(f"wrote {', '.join(names)} to {out}")
+        return 0
     rows = []
     gmsh.initialize()
     gmsh.option.setNumber("General.Terminal", 0)
@@ -486,6 +529,7 @@ def main(argv=None):
                         rows.append(row)
                     print(f"{stem}: faces={info['faces']} cells={rows[-1]['volume_cells']} "
                           f"umax={rows[-1]['max_displacement']:.4g} mm", flush=True)
+            write_all_cad(out)
             if not args.no_ccx:
                 row = run_calculix(out, work)
                 if row is not None:

@@ -13,6 +13,7 @@ import pytest
 
 gmsh = pytest.importorskip("gmsh")
 pytest.importorskip("OCP")
+pytest.importorskip("vtkmodules.vtkCommonCore")  # loaded first, so vtk_messages records
 
 import meshio  # noqa: E402
 
@@ -214,3 +215,124 @@ def test_faces_the_field_moves_rigidly_keep_their_analytic_surfaces(case, capsys
                          0.5 * (ad.FirstVParameter() + ad.LastVParameter()))
             assert min(abs(x.X()), abs(x.X() - 40.0)) < 1e-9  # the x = 0 or x = 40 face
     assert planes == 2
+
+
+def _vtk_morph(source, cad, out, **props):
+    """source -> MorphCAD -> STEPWriter in plain VTK; (the MorphCAD filter, its output,
+    the writer's status)."""
+    from meshcad_vtk.vtk.filters import MorphCAD, STEPWriter
+
+    morph = MorphCAD()
+    morph.SetInputConnection(source.GetOutputPort())
+    morph.SetCADFileName(str(cad))
+    for name, value in props.items():
+        getattr(morph, f"Set{name}")(value)
+    writer = STEPWriter()
+    writer.SetInputConnection(morph.GetOutputPort())
+    writer.SetFileName(str(out))
+    status = writer.Write()
+    return morph, morph.GetOutputDataObject(0), status
+
+
+def test_the_vtk_filter_writes_the_cli_morph_from_either_reader(case, capsys):
+    """MorphCAD after FEReader (deformed; the field recovered) and after VTK's own reader
+    (undeformed, U detected) gives the CLI's morph: one block per CAD face with its name
+    and deviation, and a STEP of the same faces and names, as near the exact part."""
+    from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridReader
+
+    from meshcad_vtk.cad.brep import count
+    from meshcad_vtk.cad.step import read_step, read_step_faces
+    from meshcad_vtk.vtk.filters import FEReader
+
+    cli = case["dir"] / "cli10.step"
+    code, _, err = run_cli(["morph", case["cad"], case["tet10"], "-o", cli], capsys)
+    assert code == 0, err
+    cli_gap, _, cli_volume = _exact_gap(case["cad"], cli)
+    fe = FEReader()
+    fe.SetFileName(str(case["tet10"]))
+    plain = vtkXMLUnstructuredGridReader()
+    plain.SetFileName(str(case["tet10"]))
+    for tag, source in (("fe", fe), ("plain", plain)):
+        out = case["dir"] / f"vtk_{tag}.step"
+        morph, mb, status = _vtk_morph(source, case["cad"], out)
+        assert status == 1, tag
+        assert mb.GetNumberOfBlocks() == 7
+        names = []
+        for i in range(7):
+            block = mb.GetBlock(i)
+            dev = block.GetPointData().GetArray("deviation")
+            assert block.GetNumberOfPoints() > 0 and dev is not None
+            # The morphed face against the deformed facets: the facets' chordal error at
+            # most (6 (1 - cos(pi / n)) at the hole, n >= 7 at h = 5), never a gap.
+            assert 0.0 <= dev.GetRange()[1] < 0.3, (tag, i, dev.GetRange())
+            names.append(block.GetFieldData().GetAbstractArray("name").GetValue(0))
+        assert sorted(names) == sorted(f"wall_{i}" for i in range(7))
+        assert morph.morph.mesh.displacement == "U"
+        shape, named = read_step_faces(out)
+        original = read_step(case["cad"])
+        for kind_ in ("FACE", "EDGE", "VERTEX", "SOLID"):
+            assert count(shape, kind_) == count(original, kind_), (tag, kind_)
+        assert sorted(n for n, _ in named) == sorted(names)
+        gap, _, volume = _exact_gap(case["cad"], out)
+        assert gap == pytest.approx(cli_gap, rel=1e-6, abs=1e-9), tag
+        assert volume == pytest.approx(cli_volume, rel=1e-9), tag
+
+
+@pytest.mark.vtk_errors
+def test_the_vtk_filter_reports_a_bad_pair_as_a_vtk_error(case, vtk_messages):
+    """A mesh that is not the CAD's: no output, one VTK error line naming the distance."""
+    from meshcad_vtk.errors import InputError
+    from meshcad_vtk.vtk.filters import FEReader, MorphCAD
+
+    moved = _mesh(case["cad"], case["dir"] / "moved_vtk.vtu", 1, shift=(5.0, 0.0, 0.0))
+    fe = FEReader()
+    fe.SetFileName(str(moved))
+    morph = MorphCAD()
+    morph.SetInputConnection(fe.GetOutputPort())
+    morph.SetCADFileName(str(case["cad"]))
+    morph.Update()
+    mine = [m for m in vtk_messages.errors if m.startswith("ERROR: MorphCAD:")]
+    assert len(mine) == 1 and "mesh nodes lie up to 5" in mine[0], vtk_messages.errors
+    assert mine[0].count("\n") <= 1
+    assert morph.GetOutputDataObject(0).GetNumberOfBlocks() == 0
+    with pytest.raises(InputError, match="STEP"):
+        morph.SetCADFileName("part.iges")
+
+
+SAMPLES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "sample_data")
+
+
+@pytest.mark.parametrize("result", ["pipe_bend_tet4.vtu", "pipe_bend_tet10.vtu",
+                                    "l_bracket_tet4.vtu", "l_bracket_tet10.msh",
+                                    "block_hole_ccx.frd"])
+def test_every_sample_morphs_with_its_cad(result, tmp_path, capsys):
+    """Each sample's own STEP (as gmsh wrote it) morphed by the sample's real solve: the
+    CAD's topology, one valid solid, every face through its deformed FE nodes (a node
+    lies on its CAD face to the mesher's round-off, so the gap is the morph's own: the
+    fit to the displaced samples), and the volume within the deformed mesh's chordal
+    deficit of it."""
+    from meshcad_vtk.cad.brep import count
+    from meshcad_vtk.cad.step import read_step
+
+    part = result.split("_tet")[0].split("_ccx")[0]
+    cad = os.path.join(SAMPLES, f"{part}.step")
+    out, rep = tmp_path / "m.step", tmp_path / "m.json"
+    code, _, err = run_cli(["morph", cad, os.path.join(SAMPLES, result), "-o", out,
+                            "--report", rep], capsys)
+    assert code == 0, err
+    report = json.loads(rep.read_text())
+    m = report["model"]
+    assert m["valid"] and not m["problems"]
+    original, morphed = read_step(cad), read_step(out)
+    for kind in ("FACE", "EDGE", "VERTEX", "SOLID"):
+        assert count(morphed, kind) == count(original, kind), kind
+    assert count(morphed, "SOLID") == 1
+    for f in report["faces"]:
+        assert f["status"] in ("ok", "tolerance_missed"), f
+        # The face passes through its deformed nodes as closely as it fits its displaced
+        # samples, give or take the nodes' own distance from the CAD (the match) and the
+        # fit tolerance between samples. (Where the FE field has kinks, near a clamp, a
+        # net of 20 misses the 1e-5 tolerance: tolerance_missed says so.)
+        bound = f["sample_deviation"] + m["match_distance"] + report["tolerance"]
+        assert f["max_dist"] <= bound, f
+    assert m["volume"] == pytest.approx(m["mesh_volume"], rel=5e-3)

@@ -28,7 +28,7 @@ pytestmark = pytest.mark.skipif(
 
 PROXIES = {"MeshcadFEReader": "sources", "MeshcadBoundaryFaces": "filters",
            "MeshcadWaltonRefine": "filters", "MeshcadFitFaces": "filters",
-           "MeshcadSTEPWriter": "writers"}
+           "MeshcadMorphCAD": "filters", "MeshcadSTEPWriter": "writers"}
 
 #: pvpython probe: the XML ParaView generates from the decorators (parsed), then the
 #: proxies as ParaView's server manager registers them, on a tiny time series.
@@ -456,6 +456,61 @@ def test_mpirun_two_ranks(pv_prefix, serial_run, cli_reference, tmp_path):
     ranks = [b["rank"] for b in summary["blocks"]]
     assert all(r is not None for r in ranks)
     assert sorted(set(ranks)) == [0, 1]
+
+
+#: Load factors of the morph series: the field of tests/test_morph.py times each.
+MORPH_LOADS = (0.0, 0.5, 1.0)
+
+
+def _morph_series(folder):
+    """test_morph's box with a hole (OCCT, named faces) meshed in tet10 by gmsh, with its
+    exact field u = (0, 0, a x^2) ramped over three steps, as an XDMF time series."""
+    import meshio
+
+    from tests.test_morph import _mesh, _part, _write_cad, exact
+
+    cad = _write_cad(folder / "part.step", _part())
+    one = meshio.read(_mesh(cad, folder / "tet10.vtu", 2))
+    series = folder / "ramp.xdmf"
+    cwd = os.getcwd()
+    os.chdir(folder)  # meshio puts the .h5 beside the working folder
+    try:
+        with meshio.xdmf.TimeSeriesWriter(series.name) as w:
+            w.write_points_cells(one.points, one.cells)
+            for t in MORPH_LOADS:
+                w.write_data(t, point_data={"U": t * exact(one.points)})
+    finally:
+        os.chdir(cwd)
+    return cad, series
+
+
+def test_morph_cad_follows_time_in_pvpython(pv_prefix, tmp_path):
+    """Meshcad Morph CAD in pvpython over a 3-step series, each step saved as STEP by
+    File > Save Data's route: every step has the CAD's faces and names, and the top of
+    the part rises by the known lift (a x^2 at x = 40: 3.2 mm at full load)."""
+    from meshcad_vtk.cad.brep import count
+    from meshcad_vtk.cad.step import read_step, read_step_faces
+    from tests.test_morph import A
+
+    pytest.importorskip("gmsh")
+    cad, series = _morph_series(tmp_path)
+    res, sec = run_in_env(pv_prefix, ["pvpython", pv_prefix / "examples" / "morph_pvpython.py",
+                                      cad, series, tmp_path / "m.step", "--all-steps"])
+    print(f"\npvpython morph example, {len(MORPH_LOADS)} steps: {sec:.1f} s")
+    steps = _summary(res)["steps"]
+    assert [s["time"] for s in steps] == list(MORPH_LOADS)
+    original = read_step(cad)
+    names = sorted(f"wall_{i}" for i in range(7))
+    for s, load in zip(steps, MORPH_LOADS):
+        assert sorted(f["name"] for f in s["faces"]) == names
+        assert all(f["status"] == "ok" for f in s["faces"]), s["faces"]
+        shape, named = read_step_faces(s["output"])
+        for kind in ("FACE", "EDGE", "VERTEX", "SOLID"):
+            assert count(shape, kind) == count(original, kind), (load, kind)
+        assert sorted(n for n, _ in named) == names
+        top = max(f["bounds"][5] for f in s["faces"])
+        assert top == pytest.approx(20.0 + load * A * 40.0 ** 2, abs=1e-3), load
+        assert step_figures(s["output"])["valid"]
 
 
 @pytest.mark.skipif(shutil.which("xvfb-run") is None, reason="xvfb-run missing (xvfb xauth)")

@@ -14,12 +14,15 @@ row per edge, a few thousand calls per face.
 
 from __future__ import annotations
 
+import json
+import os
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..core.morph import fit_grid_surface, fit_param_curve, rigid_motion
-from ..errors import KernelError, MeshcadError
+from ..errors import InputError, KernelError, MeshcadError
 from .occ import to_occ_curve, to_occ_surface
 
 #: Samples per direction on a face's (u, v) box, and along an edge. A fit with at most
@@ -148,7 +151,9 @@ def morph_shape(shape, displacement, *, tolerance, names=None):
     grids = [face_grid(f) for f in faces]
     curves = [None if BRep_Tool.Degenerated_s(e) else _edge_samples(e) for e in edges]
     vpts = np.array([[p.X(), p.Y(), p.Z()] for p in (BRep_Tool.Pnt_s(v) for v in verts)])
-    chunks = [g[2].reshape(-1, 3) for g in grids] + [c[1] for c in curves if c] + [vpts]
+    # Only the samples on the trimmed faces: the fit ignores the rest of each (u, v) box.
+    chunks = ([g[2].reshape(-1, 3)[g[5].ravel()] for g in grids] + [c[1] for c in curves if c]
+              + [vpts])
     sizes = np.cumsum([0] + [len(c) for c in chunks])
     moved = np.concatenate(chunks) + displacement(np.concatenate(chunks))
     parts = [moved[a:b] for a, b in zip(sizes[:-1], sizes[1:])]
@@ -160,14 +165,16 @@ def morph_shape(shape, displacement, *, tolerance, names=None):
         rec = MorphedFace(index=i, name=names[i] if i < len(names) else f"face_{i + 1}")
         out.faces.append(rec)
         on = inside.ravel()
-        rot, shift, residual = rigid_motion(pts.reshape(-1, 3)[on], parts[i][on])
+        rot, shift, residual = rigid_motion(pts.reshape(-1, 3)[on], parts[i])
         if residual <= tolerance:
             surf0 = BRep_Tool.Surface_s(faces[i])  # with the face's location applied
             surfaces.append(surf0.Transformed(_trsf(rot, shift)))
             rec.kind, rec.sample_deviation = "analytic_moved", residual
             continue
+        grid = pts.reshape(-1, 3).copy()  # off the face: unused by the fit
+        grid[on] = parts[i]
         try:
-            surf, dev = fit_grid_surface(u, v, parts[i].reshape(pts.shape), domain=domain,
+            surf, dev = fit_grid_surface(u, v, grid.reshape(pts.shape), domain=domain,
                                          tolerance=tolerance, periodic=periodic, inside=inside)
             occ = to_occ_surface(surf)
         except MeshcadError as exc:  # the face stays where it was; the check will say so
@@ -260,6 +267,35 @@ def _trsf(rot, shift):
     return t
 
 
+def split_long(points, triangles, owner, limit):
+    """Triangles split in four at their edges' midpoints until no corner is farther than
+    ``limit`` from its centroid: the same surface (each child lies in its parent's plane),
+    in pieces a nearest-centroid search can rank."""
+    pts = [np.asarray(points, float)]
+    tris = np.asarray(triangles, np.int64)
+    own = np.asarray(owner)
+    n = len(pts[0])
+    for _ in range(30):  # each round halves the long ones; 2^30 covers any ratio
+        corners = np.concatenate(pts)[tris]
+        radius = np.linalg.norm(corners - corners.mean(1, keepdims=True), axis=2).max(1)
+        big = radius > limit
+        if not big.any():
+            break
+        t = tris[big]
+        c = corners[big]
+        mids = np.concatenate([(c[:, 0] + c[:, 1]) / 2, (c[:, 1] + c[:, 2]) / 2,
+                               (c[:, 2] + c[:, 0]) / 2])
+        m = len(t)
+        ab, bc, ca = (n + np.arange(m), n + m + np.arange(m), n + 2 * m + np.arange(m))
+        n += 3 * m
+        pts.append(mids)
+        kids = np.concatenate([np.column_stack([t[:, 0], ab, ca]), np.column_stack([ab, t[:, 1], bc]),
+                               np.column_stack([ca, bc, t[:, 2]]), np.column_stack([ab, bc, ca])])
+        tris = np.concatenate([tris[~big], kids])
+        own = np.concatenate([own[~big], np.tile(own[big], 4)])
+    return np.concatenate(pts), tris, own
+
+
 def face_triangles(shape, faces, *, deflection):
     """One triangle mesh of ``faces`` (of ``shape``): points (p, 3), triangles (t, 3) and
     each triangle's face index, for distances to the CAD."""
@@ -273,3 +309,296 @@ def face_triangles(shape, faces, *, deflection):
         owner.append(np.full(len(t), i))
         base += len(p)
     return np.concatenate(pts), np.concatenate(tris), np.concatenate(owner)
+
+
+# --------------------------------------------------------------------------------------
+# The whole job on a read mesh: the match check, the morph, the figures
+# --------------------------------------------------------------------------------------
+
+#: Mesh nodes must lie on the CAD's faces within this fraction of the mesh's diagonal
+#: (what meshers leave is round-off; the CAD's own triangulation, at a fifth of it,
+#: adds its chordal error): else the mesh is not this CAD's, or is offset or scaled.
+MATCH = 1e-3
+#: Scale factors tried when the mesh does not match: cm, inch and m against mm, both ways.
+UNIT_FACTORS = {10.0: ("cm", "mm"), 25.4: ("in", "mm"), 1000.0: ("m", "mm"),
+                0.1: ("mm", "cm"), 1 / 25.4: ("mm", "in"), 0.001: ("mm", "m")}
+#: Volume cells the displacement is interpolated in.
+VOLUME_TYPES = ("tetra", "tetra10", "hexahedron", "hexahedron20", "hexahedron27",
+                "wedge", "wedge15")
+
+
+@dataclass
+class Morph:
+    """The result of :func:`morph_mesh`: the CAD's shape moved by the FE displacement,
+    with per-face figures (``morphed.faces``: :class:`MorphedFace`; ``deviations``: each
+    face's deformed FE nodes against the morphed face) and the morphed faces as
+    triangles (``tessellation``: points, triangles, each triangle's face index, and each
+    point's distance to the deformed FE boundary)."""
+
+    cad: str
+    mesh: object  # core FEMesh
+    morphed: Morphed
+    tolerance: float
+    match_distance: float
+    deviations: dict  # face index -> {"max_dist", "mrms", "nodes"}
+    valid: bool = False
+    problems: tuple = ()
+    volume: float | None = None
+    mesh_volume: float | None = None
+    step: dict | None = None
+    units: str = "mm"
+    timings: dict | None = None
+    tessellation: tuple | None = None
+
+    @property
+    def failed(self):
+        return [f for f in self.morphed.faces if f.status == "failed"]
+
+    @property
+    def names(self):
+        """(TopoDS_Face, name) of every named face, for the STEP file."""
+        return [(f, r.name) for f, r in zip(self.morphed.occ_faces, self.morphed.faces)
+                if r.name]
+
+    def report(self):
+        from .._version import __version__
+
+        faces = []
+        for f in self.morphed.faces:
+            d = self.deviations.get(f.index, {})
+            faces.append({"id": f.index + 1, "name": f.name, "kind": f.kind,
+                          "control_net": list(f.control_net),
+                          "sample_deviation": f.sample_deviation,
+                          "max_dist": d.get("max_dist"), "mrms": d.get("mrms"),
+                          "nodes": d.get("nodes", 0), "status": f.status, "reason": f.reason})
+        src = getattr(self.mesh, "source", "") or ""
+        return {"tool": "meshcad", "version": __version__, "command": "morph",
+                "cad": os.path.basename(self.cad),
+                "input": os.path.basename(src),
+                "displacement": self.mesh.displacement, "scale": self.mesh.scale,
+                "units": self.units, "tolerance": self.tolerance,
+                "model": {"valid": self.valid, "faces": len(self.morphed.faces),
+                          "problems": list(self.problems), "volume": self.volume,
+                          "mesh_volume": self.mesh_volume,
+                          "match_distance": self.match_distance,
+                          "max_edge_deviation": self.morphed.max_edge_deviation,
+                          "max_edge_tolerance": self.step["max_edge_tolerance"] if self.step else None},
+                "timings": {k: round(v, 4) for k, v in (self.timings or {}).items()},
+                "faces": faces}
+
+    def write_step(self, path, *, schema="ap214", units="mm"):
+        """Write the morphed shape as STEP with the CAD's face names (atomically)."""
+        from .step import write_step
+
+        self.step = write_step(self.morphed.shape, path, names=self.names, schema=schema,
+                               units=units, source=self.cad)
+        self.units = units
+        return self.step
+
+    def write_report(self, path):
+        from .._files import atomic_write_text
+
+        atomic_write_text(path, json.dumps(self.report(), indent=2, default=_plain))
+
+
+def _plain(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"{type(o).__name__} is not JSON serialisable")
+
+
+def _closed_volume(points, triangles):
+    p = points[triangles]
+    return float(np.einsum("ij,ij->i", p[:, 0], np.cross(p[:, 1], p[:, 2])).sum() / 6.0)
+
+
+_CAD_CACHE = {}
+
+
+def _read_cad(cad):
+    """The CAD's shape, its faces in morph order and their names, read once per file
+    version (a time series morphs the same CAD at every step)."""
+    from .step import read_step_faces
+
+    path = os.fspath(cad)
+    try:
+        key = (os.path.realpath(path), os.path.getmtime(path), os.path.getsize(path))
+    except OSError:
+        raise InputError(f"{path}: the CAD file cannot be read (no such file?).") from None
+    if key not in _CAD_CACHE:
+        shape, named = read_step_faces(path)
+        cad_faces = faces_of(shape)
+        names = [next((n for n, g in named if g.IsSame(f)), "") for f in cad_faces]
+        _CAD_CACHE.clear()
+        _CAD_CACHE[key] = (shape, cad_faces, names)
+    return _CAD_CACHE[key]
+
+
+def morph_mesh(cad, mesh, *, tolerance=None, progress=None, read_time=0.0):
+    """Move a CAD model's own faces by the displacement of a read FE mesh.
+
+    Parameters
+    ----------
+    cad : str or path-like
+        The CAD the mesh was made from (STEP).
+    mesh : FEMesh
+        With ``reference_points`` (undeformed) and ``points`` (deformed).
+    tolerance : float, optional
+        Fit tolerance against the displaced CAD samples; default 1e-5 of the CAD's
+        diagonal.
+    progress : callable(fraction, message), optional
+
+    Returns
+    -------
+    Morph
+
+    Raises
+    ------
+    InputError
+        No displacement, no volume cells, or a mesh that does not lie on the CAD.
+    """
+    from ..core.field import DisplacementField
+    from ..core.topology.boundary import boundary_surface
+    from ..core.topology.geometry import TriangleMesh
+    from ..core.topology.mesh import FEMesh
+    from .brep import check_problems, shape_volume
+
+    t0 = time.perf_counter()
+    progress = progress or (lambda f, m="": None)
+    where = mesh.source or "the mesh"
+    if mesh.reference_points is None:
+        raise InputError(
+            f"{where}: holds no displacement field, only coordinates; a morph moves the CAD "
+            "by the displacement from the undeformed mesh. For a deformed mesh alone use "
+            "meshcad reconstruct.")
+    cells = {t: c for t, c in mesh.cells.items() if t in VOLUME_TYPES}
+    if not cells:
+        raise InputError(f"{where}: has no volume cells ({', '.join(VOLUME_TYPES)}); the "
+                         "morph interpolates the displacement inside the elements.")
+    field = DisplacementField(mesh.reference_points, cells, mesh.points - mesh.reference_points)
+    shape, cad_faces, names = _read_cad(cad)
+    timings = {"read": read_time + time.perf_counter() - t0}
+    progress(0.1, "match")
+
+    # The match: undeformed boundary nodes onto the CAD's faces.
+    t1 = time.perf_counter()
+    ref = FEMesh(points=mesh.reference_points, cells=cells)
+    bnd = boundary_surface(ref)
+    diag = float(np.linalg.norm(np.ptp(bnd.points, axis=0)))
+    cp, ct, owner = face_triangles(shape, cad_faces, deflection=MATCH * diag / 5)
+    # BRepMesh's long strips (a plane, a cylinder's length) made no longer than the mesh's
+    # edges, so the closest-point search settles each node among its nearest candidates.
+    edge = np.linalg.norm(bnd.points[bnd.triangles] - bnd.points[np.roll(bnd.triangles, 1, 1)],
+                          axis=2)
+    cp, ct, owner = split_long(cp, ct, owner, float(np.median(edge)))
+    cad_diag = float(np.linalg.norm(np.ptp(cp, axis=0)))
+    allowed = MATCH * diag
+    box = np.array([bnd.points.min(axis=0), bnd.points.max(axis=0)])
+
+    def fits_at(f):
+        """Mesh and CAD (scaled by f) span the same box and the nodes lie on the CAD."""
+        cad_box = np.array([cp.min(axis=0), cp.max(axis=0)]) * f
+        return (np.abs(cad_box - box).max() <= allowed
+                and TriangleMesh(cp * f, ct).closest(bnd.points)[0].max() <= allowed)
+
+    dist, _, tri, _ = TriangleMesh(cp, ct).closest(bnd.points)
+    far = float(dist.max())
+    same_box = np.abs(np.array([cp.min(axis=0), cp.max(axis=0)]) - box).max() <= allowed
+    if far > allowed or not same_box:
+        factors = [f for f in UNIT_FACTORS if fits_at(f)]
+        if factors:
+            f = factors[0]
+            a, b = UNIT_FACTORS[f]
+            raise InputError(
+                f"{cad}: the mesh fits the CAD only after scaling the CAD by {f:g}: CAD "
+                f"coordinates in {a} and the mesh's in {b}? Rescale one of them.")
+        raise InputError(
+            f"{cad}: mesh nodes lie up to {far:.3g} from the CAD faces (allowed "
+            f"{allowed:.3g}, {MATCH:g} of the mesh's diagonal), or the two span different "
+            "boxes: not the mesh of this CAD, or moved from it.")
+    node_face = owner[tri]
+    timings["match"] = time.perf_counter() - t1
+    progress(0.2, "morph")
+
+    t2 = time.perf_counter()
+    tol = tolerance if tolerance is not None else 1e-5 * cad_diag
+    morphed = morph_shape(shape, field, tolerance=tol, names=names)
+    timings["morph"] = time.perf_counter() - t2
+    progress(0.7, "check")
+
+    # Figures: each face against its deformed FE nodes, projected onto its surface (one
+    # side), each point of the morphed faces' triangles against the deformed FE boundary
+    # (the other); validity and volume. (A triangulation would not do for the first:
+    # BRepMesh leaves chords of 0.05 mm on a fitted fillet at any deflection asked.)
+    t3 = time.perf_counter()
+    problems = tuple(check_problems(morphed.shape))
+    mp, mt, mo = face_triangles(morphed.shape, morphed.occ_faces, deflection=MATCH * diag / 5)
+    moved = mesh.points[bnd.node_index]
+    deviations = {}
+    for i, face in enumerate(morphed.occ_faces):  # loop over faces
+        sel = np.flatnonzero(node_face == i)
+        if not len(sel) or morphed.faces[i].status == "failed":
+            continue
+        d = surface_distances(face, moved[sel])
+        deviations[i] = {"max_dist": float(d.max()), "mrms": float(np.sqrt(np.mean(d * d))),
+                         "nodes": int(len(sel))}
+    surface_dev = TriangleMesh(moved, bnd.triangles).closest(mp)[0]
+    volume = shape_volume(morphed.shape)
+    mesh_vol = _closed_volume(moved, bnd.triangles)
+    timings["check"] = time.perf_counter() - t3
+    progress(1.0, "done")
+    return Morph(cad=os.fspath(cad), mesh=mesh, morphed=morphed, tolerance=tol,
+                 match_distance=far, deviations=deviations, valid=not problems,
+                 problems=problems, volume=volume, mesh_volume=mesh_vol, timings=timings,
+                 tessellation=(mp, mt, mo, surface_dev))
+
+
+def surface_distances(face, points):
+    """Distance from each point to the face's surface (its orthogonal projection,
+    ``ShapeAnalysis_Surface.ValueOfUV``: a cached grid, then Newton; OCCT has no
+    vectorised call, so one call per point)."""
+    from OCP.BRep import BRep_Tool
+    from OCP.gp import gp_Pnt
+    from OCP.ShapeAnalysis import ShapeAnalysis_Surface
+
+    sas = ShapeAnalysis_Surface(BRep_Tool.Surface_s(face))
+    out = np.empty(len(points))
+    for j, p in enumerate(np.asarray(points, float)):
+        sas.ValueOfUV(gp_Pnt(*map(float, p)), 1e-9)
+        out[j] = sas.Gap()
+    return out
+
+
+def shape_to_text(shape):
+    """The shape in OCCT's BREP text format (to carry it in a VTK field array)."""
+    import tempfile
+
+    from OCP.BRepTools import BRepTools
+
+    with tempfile.TemporaryDirectory(prefix="meshcad-") as folder:
+        tmp = os.path.join(folder, "shape.brep")
+        if not BRepTools.Write_s(shape, tmp):
+            raise KernelError("OCCT could not write the morphed shape as BREP.")
+        with open(tmp, encoding="ascii") as fh:
+            return fh.read()
+
+
+def shape_from_text(text):
+    """The inverse of :func:`shape_to_text`."""
+    import tempfile
+
+    from OCP.BRep import BRep_Builder
+    from OCP.BRepTools import BRepTools
+    from OCP.TopoDS import TopoDS_Shape
+
+    with tempfile.TemporaryDirectory(prefix="meshcad-") as folder:
+        tmp = os.path.join(folder, "shape.brep")
+        with open(tmp, "w", encoding="ascii") as fh:
+            fh.write(text)
+        shape = TopoDS_Shape()
+        if not BRepTools.Read_s(shape, tmp, BRep_Builder()) or shape.IsNull():
+            raise KernelError("the morphed shape carried by the input is not valid BREP "
+                              "text; run Morph CAD again.")
+        return shape

@@ -124,12 +124,15 @@ class Element:
 #: Newton steps in the inversion X(xi) = x: a linear map converges in one, a curved
 #: quadratic element in 3-4 from its centre; beyond that a point is far outside anyway.
 NEWTON_STEPS = 8
+#: Newton has reached x when X(xi) is this close to it, relative to the element's size
+#: (round-off is ~1e-15; an unconverged point is off by a fraction of the element).
+CONVERGED = 1e-8
 #: Natural-coordinate slack for "inside" (round-off on a shared face must not leave a
 #: point in no element).
 INSIDE = 1e-9
 #: Candidate elements tried per point (nearest centroids), then more for points found in
 #: none of them.
-CANDIDATES = (4, 16, 64)
+CANDIDATES = (1, 4, 16, 64)
 
 
 class DisplacementField:
@@ -171,7 +174,9 @@ class DisplacementField:
         self._boundary = None  # the boundary surface, for distances outside
 
     def _invert(self, b, idx, x):
-        """Natural coordinates of points ``x`` (m, 3) in cells ``idx`` of block b."""
+        """Natural coordinates of points ``x`` (m, 3) in cells ``idx`` of block b, and
+        whether Newton's method reached them (a curved element's map can send it to a
+        point of the reference domain that is not ``x``'s image)."""
         el, conn = self.blocks[b]
         nodes = self.points[conn[idx]]  # (m, k, 3)
         if el.domain == "simplex":
@@ -197,7 +202,9 @@ class DisplacementField:
             xi[live] = np.clip(xl - step, -2.0, 3.0)
             moving = np.abs(step).max(axis=1) > 1e-13
             live = live[moving]
-        return xi
+        r = np.einsum("mk,mkd->md", el.shape(xi), nodes) - x
+        size = np.ptp(nodes, axis=1).max(axis=1)
+        return xi, np.linalg.norm(r, axis=1) <= CONVERGED * size
 
     def locate(self, x):
         """The element each point lies in (or is least outside of).
@@ -234,8 +241,8 @@ class DisplacementField:
                     continue
                 q = todo[rows]
                 idx = self._local[cand[rows, cols]]
-                xi = self._invert(b, idx, x[q])
-                out = el.outside(xi)
+                xi, reached = self._invert(b, idx, x[q])
+                out = np.where(reached, el.outside(xi), np.inf)
                 # Per point, the least-outside candidate (a stable order for ties).
                 order = np.lexsort((out, q))
                 q_sorted, first = np.unique(q[order], return_index=True)

@@ -362,7 +362,8 @@ def fe_mesh(dataset, *, displacement=None, scale=1.0):
         A point array to add to the points (times ``scale``); ``"none"``: the points as
         they are. Default None detects one, as :func:`meshcad_vtk.read_fe` does, unless
         the dataset is already deformed: meshcad's own output (FEReader,
-        :func:`unstructured_grid`) says so in its field data ``displacement``.
+        :func:`unstructured_grid`) says so in its field data ``displacement``, and its
+        undeformed points are the points less ``scale`` times that field.
     scale : float
 
     Returns
@@ -392,8 +393,13 @@ def fe_mesh(dataset, *, displacement=None, scale=1.0):
     pts, reference = points[used], None
     shown = meta.get("displacement")
     if displacement is None and isinstance(shown, str):
-        # Already deformed by meshcad (or found to need none): taken as shown.
+        # Already deformed by meshcad (or found to need none): taken as shown; the
+        # undeformed points are recovered where the field is still there (for morph).
         disp, scl = shown or None, float(np.ravel(meta.get("scale", [1.0]))[0])
+        if disp is not None and disp in point_data:
+            _, vectors = pick_displacement(point_data, disp, source or "the dataset")
+            if vectors is not None:
+                reference = pts - scl * vectors
     else:
         disp, vectors = pick_displacement(point_data, displacement, source or "the dataset")
         scl = scale if vectors is not None else 1.0
@@ -958,3 +964,47 @@ __all__ = ["polydata", "point_cloud", "multiblock", "unstructured_grid", "fe_mes
            "boundary_polydata", "faces_from_polydata", "fit_blocks",
            "model_from_blocks", "field_dict", "SurfaceMesh", "BLOCK_FIELDS",
            "MESHIO_TO_VTK", "VOLUME_CELLS", "SURFACE_CELLS"]
+
+
+# --------------------------------------------------------------------------------------
+# A morphed CAD (cad.morph.Morph) -> multiblock
+# --------------------------------------------------------------------------------------
+#: Multiblock field array holding a morphed shape as OCCT BREP text: STEPWriter writes
+#: that shape (with the names in MORPH_NAMES) instead of building a B-rep from blocks.
+MORPH_SHAPE = "morph_brep"
+MORPH_NAMES = "morph_face_names"
+
+
+def morph_blocks(res, brep_text):
+    """A morph's faces as a ``vtkMultiBlockDataSet``, one block per CAD face.
+
+    Block ``face_<id>`` (id 1-based, in the CAD's face order): the morphed face's
+    triangles, point arrays ``deviation`` (distance to the deformed FE boundary) and
+    ``face_id``; field data ``name``, ``status``, ``reason``, ``kind``, ``max_dist`` and
+    ``mrms`` (the face's deformed FE nodes against it) and ``sample_deviation``. The
+    multiblock's field data: ``model`` (the morph's report, JSON), the shape
+    (:data:`MORPH_SHAPE`) and the face names (:data:`MORPH_NAMES`).
+    """
+    mp, mt, mo, dev = res.tessellation
+    report = res.report()
+    blocks = []
+    for rec, rep in zip(res.morphed.faces, report["faces"]):
+        i = rec.index
+        tris = mt[mo == i]
+        used = np.unique(tris)
+        remap = np.full(len(mp), -1, dtype=np.int64)
+        remap[used] = np.arange(len(used))
+        fields = {"name": rec.name or "", "status": rec.status, "reason": rec.reason or "",
+                  "kind": rec.kind, "sample_deviation": float(rec.sample_deviation),
+                  "max_dist": float("nan") if rep["max_dist"] is None else rep["max_dist"],
+                  "mrms": float("nan") if rep["mrms"] is None else rep["mrms"]}
+        block = polydata(mp[used], remap[tris], field_data=fields,
+                         point_data={"deviation": dev[used],
+                                     "face_id": np.full(len(used), i + 1, dtype=np.int64)})
+        blocks.append((f"face_{i + 1}", block))
+    mb = multiblock(blocks)
+    fd = mb.GetFieldData()
+    set_field(fd, "model", json.dumps(report, default=_json_default))
+    set_field(fd, MORPH_SHAPE, brep_text)
+    fd.AddArray(_string_array(MORPH_NAMES, [f.name or "" for f in res.morphed.faces]))
+    return mb

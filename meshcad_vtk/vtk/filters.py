@@ -2,6 +2,7 @@
 and for the ParaView plugin, which only decorates and forwards to them.
 
     FEReader -> BoundaryFaces -> [WaltonRefine] / FitFaces -> STEPWriter
+    FEReader (or any reader) -> MorphCAD (+ the original STEP) -> STEPWriter
 
 Each filter is thin: it unpacks its input (:mod:`meshcad_vtk.vtk.convert`), calls the
 library (io, core, and cad in the writer), and packs the result. Options are setters that validate
@@ -32,8 +33,8 @@ from ..core.options import OPTIONS, FitOptions
 from ..errors import InputError, MeshcadError
 from . import convert
 
-__all__ = ["FEReader", "BoundaryFaces", "WaltonRefine", "FitFaces", "STEPWriter",
-           "STEP_EXTENSIONS", "SCHEMAS", "UNITS", "OPTIONS"]
+__all__ = ["FEReader", "BoundaryFaces", "WaltonRefine", "FitFaces", "MorphCAD", "STEPWriter",
+           "STEP_EXTENSIONS", "CAD_EXTENSIONS", "SCHEMAS", "UNITS", "OPTIONS"]
 
 #: File extensions the STEP writer takes.
 STEP_EXTENSIONS = (".step", ".stp")
@@ -572,6 +573,87 @@ class FitFaces(_Options, _Algorithm):
 
 
 # --------------------------------------------------------------------------------------
+# MorphCAD
+# --------------------------------------------------------------------------------------
+#: File extensions MorphCAD takes for the CAD.
+CAD_EXTENSIONS = (".step", ".stp")
+
+
+class MorphCAD(_Displacement, _Algorithm):
+    """FE result (any ``vtkDataSet`` with a displacement) + the CAD it was meshed from ->
+    the CAD's own faces moved by the displacement (:func:`meshcad_vtk.cad.morph.morph_mesh`),
+    as a ``vtkMultiBlockDataSet`` with one block per CAD face (``face_<id>``, the CAD's
+    face order), point arrays ``deviation`` (to the deformed FE boundary) and ``face_id``
+    (:func:`convert.morph_blocks`). The multiblock carries the morphed shape, so
+    :class:`STEPWriter` writes it as it is, with the CAD's face names.
+
+    The input is FEReader's output (deformed, its displacement field recovered) or a
+    dataset from another reader (undeformed, with a displacement point array: Displacement
+    names it, "" detects U, DISP, displacement, ...). The topology is the CAD's at every
+    time step; the CAD is read once per file version.
+
+    Properties: CADFileName (.step/.stp), Displacement, Scale (> 0), Tolerance (the
+    morphed faces against the displaced CAD; 0: 1e-5 of the CAD's diagonal).
+    """
+
+    def __init__(self):
+        super().__init__(nInputPorts=1, inputType="vtkDataSet", nOutputPorts=1,
+                         outputType="vtkMultiBlockDataSet")
+        self._cad = ""
+        self._displacement = ""
+        self._scale = 1.0
+        self._tolerance = 0.0
+        self.morph = None  # the last cad.morph.Morph
+
+    def SetCADFileName(self, name):
+        name = os.fspath(name) if isinstance(name, os.PathLike) else name
+        _check_str(name, "CADFileName")
+        ext = os.path.splitext(name)[1].lower()
+        if name and ext not in CAD_EXTENSIONS:
+            raise InputError(f"CADFileName {name!r}: the CAD must be STEP (.step or .stp).")
+        self._set("_cad", name)
+
+    def GetCADFileName(self):
+        return self._cad
+
+    def SetTolerance(self, tolerance):
+        self._set("_tolerance", _check_real(tolerance, "Tolerance", lo=0.0))
+
+    def GetTolerance(self):
+        return self._tolerance
+
+    def RequestData(self, request, in_info, out_info):
+        if not self._cad:
+            self._error("no CADFileName set: name the STEP file the mesh was made from.")
+            return 0
+        inp = vtkDataSet.GetData(in_info[0], 0)
+        if inp is None:
+            self._error("the input is not a vtkDataSet; connect an FE result.")
+            return 0
+        self._progress(0.0, "morph")
+        ok, mb = self._call(self._morph, inp)
+        if not ok:
+            return 0
+        _output(vtkMultiBlockDataSet, out_info).ShallowCopy(mb)
+        self._progress(1.0)
+        return 1
+
+    def _morph(self, inp):
+        from ..cad.morph import morph_mesh, shape_to_text  # OCCT only here
+
+        mesh = convert.fe_mesh(inp, displacement=self._displacement or None, scale=self._scale)
+        res = morph_mesh(self._cad, mesh, tolerance=self._tolerance or None,
+                         progress=lambda f, text="": self._progress(0.9 * f, text))
+        self.morph = res
+        for f in res.failed:
+            self._error(f"face {f.index + 1}{_label(f)}: the morph failed: {f.reason}")
+        if res.problems:
+            self._error(f"the morphed model is not valid: {'; '.join(res.problems)}")
+        self._progress(0.95, "blocks")
+        return convert.morph_blocks(res, shape_to_text(res.morphed.shape))
+
+
+# --------------------------------------------------------------------------------------
 # STEPWriter
 # --------------------------------------------------------------------------------------
 class STEPWriter(_Algorithm):
@@ -667,6 +749,8 @@ class STEPWriter(_Algorithm):
         if mb is None:  # not rank 0: the blocks went to rank 0, which writes
             self._status = 1
             return 1
+        if convert.MORPH_SHAPE in convert.field_dict(mb):
+            return self._write_morph(mb)
         self._progress(0.0, "faces")
         ok, rec = self._call(convert.model_from_blocks, mb)
         if not ok:
@@ -697,6 +781,34 @@ class STEPWriter(_Algorithm):
         self._status = 1
         self._progress(1.0)
         return 1
+
+
+    def _write_morph(self, mb):
+        """MorphCAD's multiblock: its shape, written as it is, with its face names."""
+        self._progress(0.1, "STEP")
+        ok, step = self._call(_write_morph_step, mb, self._file_name, self._schema, self._units)
+        if not ok:
+            return 0
+        self._written = step
+        self._status = 1
+        self._progress(1.0)
+        return 1
+
+
+def _write_morph_step(mb, path, schema, units):
+    from ..cad.morph import faces_of, shape_from_text
+    from ..cad.step import write_step
+
+    meta = convert.field_dict(mb)
+    shape = shape_from_text(meta[convert.MORPH_SHAPE])
+    names = meta.get(convert.MORPH_NAMES, [])
+    names = [names] if isinstance(names, str) else list(names)
+    faces = faces_of(shape)
+    if len(names) != len(faces):
+        raise MeshcadError(f"the morphed shape has {len(faces)} faces but {len(names)} "
+                           "names; run Morph CAD again.")
+    return write_step(shape, path, names=[(f, n) for f, n in zip(faces, names) if n],
+                      schema=schema, units=units)
 
 
 def _gather(mb):
