@@ -139,7 +139,8 @@ def build_parser():
     r.add_argument("--step", type=int, help="time step, 0-based; default the last")
     add_options(r)
     m = sub.add_parser("morph", help="move the original CAD's faces by the FE displacement")
-    m.add_argument("cad", help="the CAD the mesh was made from: .step/.stp")
+    m.add_argument("cad", help="the CAD the mesh was made from: STEP (.step/.stp), IGES "
+                   "(.igs/.iges) or OCCT BREP (.brep)")
     m.add_argument("input", help="FE result with undeformed coordinates and a displacement "
                                  "field (any format reconstruct reads)")
     m.add_argument("-o", "--output", required=True, help="OUT.step/.stp: the morphed CAD")
@@ -318,6 +319,10 @@ def _morph_summary(res, out):
             continue
         dev = "no FE nodes" if f["max_dist"] is None else \
             f"to the FE nodes max {f['max_dist']:.3g} (mrms {f['mrms']:.3g})"
+        if f["kind"] == "unchanged":
+            lines.append(f"  face {f['id']:>4} {f['name'] or '':<12} unchanged: no mesh covers "
+                         "its body")
+            continue
         what = (f"net {f['control_net'][0]}x{f['control_net'][1]:<3}" if f["control_net"]
                 else "moved rigidly")
         lines.append(f"  face {f['id']:>4} {f['name'] or '':<12} {what} fit "

@@ -314,8 +314,9 @@ class MeshcadFitFaces(_filters.FitFaces):
 class MeshcadMorphCAD(_filters.MorphCAD):
     @smproperty.stringvector(name="CADFileName", default_values="")
     @smdomain.filelist()
-    @smhint.filechooser(extensions=["step", "stp"], file_description="STEP (the original CAD)")
-    @_doc("The STEP file the FE mesh was made from.")
+    @smhint.filechooser(extensions=["step", "stp", "igs", "iges", "brep", "brp"],
+                        file_description="CAD (STEP, IGES, BREP)")
+    @_doc("The CAD file the FE mesh was made from: STEP, IGES or OCCT BREP.")
     def SetCADFileName(self, name):
         return super().SetCADFileName(_text(name))
 

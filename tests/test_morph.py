@@ -296,7 +296,7 @@ def test_the_vtk_filter_reports_a_bad_pair_as_a_vtk_error(case, vtk_messages):
     assert mine[0].count("\n") <= 1
     assert morph.GetOutputDataObject(0).GetNumberOfBlocks() == 0
     with pytest.raises(InputError, match="STEP"):
-        morph.SetCADFileName("part.iges")
+        morph.SetCADFileName("part.sat")
 
 
 SAMPLES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "sample_data")
@@ -336,3 +336,76 @@ def test_every_sample_morphs_with_its_cad(result, tmp_path, capsys):
         bound = f["sample_deviation"] + m["match_distance"] + report["tolerance"]
         assert f["max_dist"] <= bound, f
     assert m["volume"] == pytest.approx(m["mesh_volume"], rel=5e-3)
+
+
+def test_iges_and_brep_cad_morph_as_the_step(case, capsys):
+    """The same CAD as IGES (with its face names) and as OCCT BREP gives the STEP's morph."""
+    from OCP.BRepTools import BRepTools
+    from OCP.IGESControl import IGESControl_Controller, IGESControl_Writer
+
+    from meshcad_vtk.cad.brep import count, shape_volume
+    from meshcad_vtk.cad.step import read_step, read_step_faces
+
+    shape = read_step(case["cad"])
+    brep = case["dir"] / "part.brep"
+    assert BRepTools.Write_s(shape, str(brep))
+    IGESControl_Controller.Init_s()
+    writer = IGESControl_Writer("MM", 1)  # 1: B-rep faces (MSBO), not trimmed surfaces
+    assert writer.AddShape(shape)
+    writer.ComputeModel()
+    iges = case["dir"] / "part.igs"
+    assert writer.Write(str(iges))
+    ref = case["dir"] / "ref.step"
+    code, _, err = run_cli(["morph", case["cad"], case["tet10"], "-o", ref], capsys)
+    assert code == 0, err
+    for cad in (brep, iges):
+        out = case["dir"] / f"from_{cad.suffix[1:]}.step"
+        code, _, err = run_cli(["morph", cad, case["tet10"], "-o", out], capsys)
+        assert code == 0, (cad, err)
+        got, named = read_step_faces(out)
+        assert count(got, "FACE") == 7 and count(got, "SOLID") == 1, cad
+        assert shape_volume(got) == pytest.approx(shape_volume(read_step(ref)), rel=1e-6), cad
+
+
+def test_a_body_no_mesh_covers_is_copied_unchanged_with_a_warning(case, tmp_path, capsys):
+    """A CAD of two separate boxes, the mesh of one (tet10, the exact field): the meshed
+    box is morphed by its own elements, the other is written as it was, with a warning
+    and the report saying which; the mesh of both moves both."""
+    from OCP.BRep import BRep_Builder
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox
+    from OCP.gp import gp_Pnt
+    from OCP.TopoDS import TopoDS_Compound
+
+    from meshcad_vtk.cad.brep import count, shape_volume
+    from meshcad_vtk.cad.step import read_step
+
+    a = BRepPrimAPI_MakeBox(gp_Pnt(0, 0, 0), 40.0, 30.0, 20.0).Shape()
+    b = BRepPrimAPI_MakeBox(gp_Pnt(60, 0, 0), 20.0, 30.0, 20.0).Shape()
+    both = TopoDS_Compound()
+    builder = BRep_Builder()
+    builder.MakeCompound(both)
+    builder.Add(both, a)
+    builder.Add(both, b)
+    cad = _write_cad(tmp_path / "two.step", both)
+    one = _mesh(_write_cad(tmp_path / "a.step", a), tmp_path / "one.vtu", 2, size=8.0)
+    out, rep = tmp_path / "one.step", tmp_path / "one.json"
+    code, _, err = run_cli(["morph", cad, one, "-o", out, "--report", rep], capsys)
+    assert code == 0, err
+    assert "no mesh covers body 2 of 2" in err
+    report = json.loads(rep.read_text())
+    assert report["model"]["bodies"] == 2 and report["model"]["bodies_unchanged"] == [2]
+    kinds = [f["kind"] for f in report["faces"]]
+    assert kinds.count("unchanged") == 6
+    shape = read_step(out)
+    assert count(shape, "SOLID") == 2 and count(shape, "FACE") == 12
+    # The box it morphed keeps its volume (the map does), and so does the untouched one.
+    assert shape_volume(shape) == pytest.approx(40 * 30 * 20 + 20 * 30 * 20, rel=1e-5)
+    top = max(f["max_dist"] or 0.0 for f in report["faces"])
+    assert top < 1e-3
+    bothmesh = _mesh(cad, tmp_path / "both.vtu", 2, size=8.0)
+    code, _, err = run_cli(["morph", cad, bothmesh, "-o", tmp_path / "both.step",
+                            "--report", tmp_path / "both.json"], capsys)
+    assert code == 0 and "warning" not in err, err
+    report = json.loads((tmp_path / "both.json").read_text())
+    assert report["model"]["bodies_unchanged"] == []
+    assert "unchanged" not in [f["kind"] for f in report["faces"]]

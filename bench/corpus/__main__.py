@@ -5,6 +5,7 @@
                                [--json RESULT.json] [--timeout S] [-- meshcad options]
     python -m bench.corpus score CASE_DIR STEP_FILE [--report R.json]
     python -m bench.corpus ci OUT [--jobs N] [--floors FLOORS.json]
+    python -m bench.corpus morph OUT [--jobs N] [--subset K] [--json R.json] [--no-compare]
 """
 
 from __future__ import annotations
@@ -64,6 +65,14 @@ def _parser():
     c.add_argument("--json", type=Path)
     c.add_argument("--floors", type=Path,
                    help="JSON {target: passes}: exit 1 if a target passes fewer runs")
+    mo = sub.add_parser("morph", help="morph every case's cad.step by its tagged.msh, score "
+                                      "it, beside reconstruct on the same file")
+    mo.add_argument("out", type=Path)
+    mo.add_argument("--jobs", type=int, default=1)
+    mo.add_argument("--subset", type=int, help="a family-stratified subset of K cases")
+    mo.add_argument("--json", type=Path)
+    mo.add_argument("--timeout", type=float, default=900)
+    mo.add_argument("--no-compare", action="store_true", help="skip the reconstruct runs")
     return p
 
 
@@ -112,6 +121,18 @@ def main(argv=None):
         res = run_corpus(args.out, jobs=args.jobs, k=args.subset, inputs=inputs,
                          extra=args.extra, timeout=args.timeout)
         _report(res, args.json)
+        return 0
+    if args.command == "morph":
+        from .morph import failures, morph_table, run_morph_corpus
+
+        res = run_morph_corpus(args.out, jobs=args.jobs, k=args.subset, timeout=args.timeout,
+                               compare=not args.no_compare)
+        print()
+        print(morph_table(res["runs"]))
+        print(failures(res["runs"]))
+        if args.json:
+            args.json.write_text(json.dumps(_clean(res), indent=1, default=str) + "\n")
+            print(f"\nwrote {args.json}")
         return 0
     if args.command == "score":
         from .score import score_step

@@ -17,12 +17,13 @@ from __future__ import annotations
 import json
 import os
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..core.morph import fit_grid_surface, fit_param_curve, rigid_motion
-from ..errors import InputError, KernelError, MeshcadError
+from ..errors import InputError, KernelError, MeshcadError, MeshcadWarning
 from .occ import to_occ_curve, to_occ_surface
 
 #: Samples per direction on a face's (u, v) box, and along an edge. A fit with at most
@@ -111,18 +112,23 @@ def _edge_samples(edge):
     return t, pts, (t0, t1), periodic
 
 
-def morph_shape(shape, displacement, *, tolerance, names=None):
+def morph_shape(shape, displacement, *, tolerance, names=None, bodies=None, frozen=()):
     """The shape with every face, edge and vertex moved by ``displacement``.
 
     Parameters
     ----------
     shape : TopoDS_Shape
     displacement : callable
-        (m, 3) undeformed points -> (m, 3) displacements.
+        (m, 3) undeformed points -> (m, 3) displacements; with ``bodies``, (points,
+        body of each point) -> displacements.
     tolerance : float
         Fit tolerance of the surfaces and curves against the displaced samples.
     names : list of str, optional
         Face names in the order of the shape's face map.
+    bodies : (faces,) int, optional
+        Each face's body (:func:`face_bodies`); an edge or vertex takes its first face's.
+    frozen : collection of int
+        Bodies left as they are (no mesh covers them): kind ``unchanged``.
 
     Returns
     -------
@@ -132,7 +138,7 @@ def morph_shape(shape, displacement, *, tolerance, names=None):
     from OCP.BRepBuilderAPI import BRepBuilderAPI_Copy
     from OCP.BRepLib import BRepLib
     from OCP.gp import gp_Pnt
-    from OCP.TopAbs import TopAbs_EDGE, TopAbs_FORWARD, TopAbs_REVERSED
+    from OCP.TopAbs import TopAbs_EDGE, TopAbs_FORWARD, TopAbs_REVERSED, TopAbs_VERTEX
     from OCP.TopExp import TopExp_Explorer
     from OCP.TopLoc import TopLoc_Location
     from OCP.TopoDS import TopoDS
@@ -146,6 +152,15 @@ def morph_shape(shape, displacement, *, tolerance, names=None):
     verts = [TopoDS.Vertex_s(v) for v in _map(new, "vertex")]
     names = list(names or [])
     out = Morphed(shape=new)
+    if bodies is None:
+        face_body = np.zeros(len(faces), np.int64)
+    else:
+        face_body = np.asarray(bodies, np.int64)
+    edge_body = face_body[_first_face(new, faces, edges, TopAbs_EDGE)]
+    vert_body = face_body[_first_face(new, faces, verts, TopAbs_VERTEX)]
+    frozen = set(frozen)
+    still = {"face": np.isin(face_body, list(frozen)), "edge": np.isin(edge_body, list(frozen)),
+             "vertex": np.isin(vert_body, list(frozen))}
 
     # 1. Every sample from the undeformed copy, every displacement in one call.
     grids = [face_grid(f) for f in faces]
@@ -155,7 +170,14 @@ def morph_shape(shape, displacement, *, tolerance, names=None):
     chunks = ([g[2].reshape(-1, 3)[g[5].ravel()] for g in grids] + [c[1] for c in curves if c]
               + [vpts])
     sizes = np.cumsum([0] + [len(c) for c in chunks])
-    moved = np.concatenate(chunks) + displacement(np.concatenate(chunks))
+    allp = np.concatenate(chunks)
+    if bodies is None:
+        moved = allp + displacement(allp)
+    else:
+        # One body per chunk (faces, then the edges sampled), then one per vertex.
+        chunk_body = np.concatenate([face_body, edge_body[[c is not None for c in curves]]])
+        label = np.concatenate([np.repeat(chunk_body, np.diff(sizes)[:-1]), vert_body])
+        moved = allp + displacement(allp, label)
     parts = [moved[a:b] for a, b in zip(sizes[:-1], sizes[1:])]
 
     # 2. The fits; a face (edge) whose samples move rigidly, within the tolerance, keeps
@@ -164,6 +186,10 @@ def morph_shape(shape, displacement, *, tolerance, names=None):
     for i, (u, v, pts, domain, periodic, inside) in enumerate(grids):
         rec = MorphedFace(index=i, name=names[i] if i < len(names) else f"face_{i + 1}")
         out.faces.append(rec)
+        if still["face"][i]:
+            rec.kind, rec.reason = "unchanged", "no mesh covers its body: copied unchanged"
+            surfaces.append(None)
+            continue
         on = inside.ravel()
         rot, shift, residual = rigid_motion(pts.reshape(-1, 3)[on], parts[i])
         if residual <= tolerance:
@@ -189,9 +215,13 @@ def morph_shape(shape, displacement, *, tolerance, names=None):
         surfaces.append(occ)
     k = len(grids)
     new_curves = []
-    for e, c in zip(edges, curves):
+    for j, (e, c) in enumerate(zip(edges, curves)):
         if c is None:
             new_curves.append(None)
+            continue
+        if still["edge"][j]:
+            new_curves.append(None)
+            k += 1
             continue
         t, pts, domain, periodic = c
         rot, shift, residual = rigid_motion(pts, parts[k])
@@ -248,12 +278,56 @@ def morph_shape(shape, displacement, *, tolerance, names=None):
     for e, c in zip(edges, new_curves):
         if c is not None:
             b.UpdateEdge(e, c, tol)
-    for vtx, p in zip(verts, new_vpts):
-        b.UpdateVertex(vtx, gp_Pnt(*map(float, p)), tol)
+    for vtx, p, keep in zip(verts, new_vpts, still["vertex"]):
+        if not keep:
+            b.UpdateVertex(vtx, gp_Pnt(*map(float, p)), tol)
     BRepLib.SameParameter_s(new, tol, True)
     BRepLib.UpdateTolerances_s(new, False)
     out.occ_faces = faces
     return out
+
+
+def _first_face(shape, faces, items, kind):
+    """Index in ``faces`` of the first face each edge or vertex of ``items`` bounds (0
+    for a free one)."""
+    from OCP.TopAbs import TopAbs_FACE
+    from OCP.TopExp import TopExp
+    from OCP.TopTools import TopTools_IndexedDataMapOfShapeListOfShape, TopTools_IndexedMapOfShape
+
+    fmap = TopTools_IndexedMapOfShape()
+    for f in faces:
+        fmap.Add(f)
+    anc = TopTools_IndexedDataMapOfShapeListOfShape()
+    TopExp.MapShapesAndAncestors_s(shape, kind, TopAbs_FACE, anc)
+    out = np.zeros(len(items), np.int64)
+    for j, it in enumerate(items):
+        k = anc.FindIndex(it)
+        if k:
+            lst = anc.FindFromIndex(k)
+            if lst.Size():
+                out[j] = max(fmap.FindIndex(lst.First()) - 1, 0)
+    return out
+
+
+def face_bodies(shape, faces):
+    """Each face's solid (index in the shape's solid map), and the number of solids; one
+    body (0) for a shape with no solid."""
+    from OCP.TopAbs import TopAbs_FACE, TopAbs_SOLID
+    from OCP.TopExp import TopExp
+    from OCP.TopTools import TopTools_IndexedDataMapOfShapeListOfShape, TopTools_IndexedMapOfShape
+
+    smap = TopTools_IndexedMapOfShape()
+    TopExp.MapShapes_s(shape, TopAbs_SOLID, smap)
+    if smap.Extent() < 2:
+        return np.zeros(len(faces), np.int64), 1
+    anc = TopTools_IndexedDataMapOfShapeListOfShape()
+    TopExp.MapShapesAndAncestors_s(shape, TopAbs_FACE, TopAbs_SOLID, anc)
+    out = np.zeros(len(faces), np.int64)
+    for j, f in enumerate(faces):
+        k = anc.FindIndex(f)
+        if k and anc.FindFromIndex(k).Size():
+            out[j] = smap.FindIndex(anc.FindFromIndex(k).First()) - 1
+    return out, smap.Extent()
 
 
 def _trsf(rot, shift):
@@ -349,6 +423,8 @@ class Morph:
     units: str = "mm"
     timings: dict | None = None
     tessellation: tuple | None = None
+    bodies: int = 1
+    unchanged: tuple = ()  # bodies (1-based) no mesh covers, copied as they are
 
     @property
     def failed(self):
@@ -381,6 +457,7 @@ class Morph:
                           "problems": list(self.problems), "volume": self.volume,
                           "mesh_volume": self.mesh_volume,
                           "match_distance": self.match_distance,
+                          "bodies": self.bodies, "bodies_unchanged": list(self.unchanged),
                           "max_edge_deviation": self.morphed.max_edge_deviation,
                           "max_edge_tolerance": self.step["max_edge_tolerance"] if self.step else None},
                 "timings": {k: round(v, 4) for k, v in (self.timings or {}).items()},
@@ -420,7 +497,7 @@ _CAD_CACHE = {}
 def _read_cad(cad):
     """The CAD's shape, its faces in morph order and their names, read once per file
     version (a time series morphs the same CAD at every step)."""
-    from .step import read_step_faces
+    from .step import read_cad_faces
 
     path = os.fspath(cad)
     try:
@@ -428,7 +505,7 @@ def _read_cad(cad):
     except OSError:
         raise InputError(f"{path}: the CAD file cannot be read (no such file?).") from None
     if key not in _CAD_CACHE:
-        shape, named = read_step_faces(path)
+        shape, named = read_cad_faces(path)
         cad_faces = faces_of(shape)
         names = [next((n for n, g in named if g.IsSame(f)), "") for f in cad_faces]
         _CAD_CACHE.clear()
@@ -495,18 +572,36 @@ def morph_mesh(cad, mesh, *, tolerance=None, progress=None, read_time=0.0):
     cp, ct, owner = split_long(cp, ct, owner, float(np.median(edge)))
     cad_diag = float(np.linalg.norm(np.ptp(cp, axis=0)))
     allowed = MATCH * diag
-    box = np.array([bnd.points.min(axis=0), bnd.points.max(axis=0)])
+    fe = TriangleMesh(bnd.points, bnd.triangles)
+    longest = edge.max(axis=1)  # each FE boundary triangle's longest edge
+    body_of_face, n_bodies = face_bodies(shape, cad_faces)
+    point_body = np.zeros(len(cp), np.int64)
+    point_body[ct] = body_of_face[owner][:, None]
+    per_body = np.maximum(np.bincount(point_body, minlength=n_bodies), 1)
+
+    def coverage(f):
+        """Per CAD body, the share of its points near the mesh's boundary: within half the
+        longest edge of the facet nearest to it (a chord's sagitta is at most half the
+        chord, for any arc up to a half circle). A coarse mesh of a body covers all of
+        it; a body no mesh covers, next to none of it."""
+        d, _, t, _ = fe.closest(cp * f)
+        near = d <= 0.5 * longest[t] + allowed
+        return np.bincount(point_body, weights=near, minlength=n_bodies) / per_body
+
+    def matches(share):
+        """Every body covered (share 1) or left out (less than half of it near the mesh:
+        most of it is not meshed), and at least one covered."""
+        return bool(np.all((share == 1.0) | (share < 0.5)) and np.any(share == 1.0))
 
     def fits_at(f):
-        """Mesh and CAD (scaled by f) span the same box and the nodes lie on the CAD."""
-        cad_box = np.array([cp.min(axis=0), cp.max(axis=0)]) * f
-        return (np.abs(cad_box - box).max() <= allowed
-                and TriangleMesh(cp * f, ct).closest(bnd.points)[0].max() <= allowed)
+        """The nodes lie on the CAD (scaled by f), and the CAD on the mesh."""
+        return (TriangleMesh(cp * f, ct).closest(bnd.points)[0].max() <= allowed
+                and matches(coverage(f)))
 
     dist, _, tri, _ = TriangleMesh(cp, ct).closest(bnd.points)
     far = float(dist.max())
-    same_box = np.abs(np.array([cp.min(axis=0), cp.max(axis=0)]) - box).max() <= allowed
-    if far > allowed or not same_box:
+    share = coverage(1.0)
+    if far > allowed or not matches(share):
         factors = [f for f in UNIT_FACTORS if fits_at(f)]
         if factors:
             f = factors[0]
@@ -514,17 +609,33 @@ def morph_mesh(cad, mesh, *, tolerance=None, progress=None, read_time=0.0):
             raise InputError(
                 f"{cad}: the mesh fits the CAD only after scaling the CAD by {f:g}: CAD "
                 f"coordinates in {a} and the mesh's in {b}? Rescale one of them.")
+        if far > allowed:
+            raise InputError(
+                f"{cad}: mesh nodes lie up to {far:.3g} from the CAD faces (allowed "
+                f"{allowed:.3g}, {MATCH:g} of the mesh's diagonal): not the mesh of this "
+                "CAD, or moved from it.")
+        part = [k + 1 for k in np.flatnonzero((share < 1.0) & (share >= 0.5))]
         raise InputError(
-            f"{cad}: mesh nodes lie up to {far:.3g} from the CAD faces (allowed "
-            f"{allowed:.3g}, {MATCH:g} of the mesh's diagonal), or the two span different "
-            "boxes: not the mesh of this CAD, or moved from it.")
+            f"{cad}: the mesh covers only part of "
+            + (f"body {', '.join(map(str, part))} of the CAD" if part and n_bodies > 1
+               else "the CAD")
+            + " (some of its points lie farther from the mesh than its facets can explain): "
+            "a mesh of part of this CAD, or of another part.")
+    frozen = [k for k in range(n_bodies) if share[k] < 1.0]
+    for k in frozen:
+        warnings.warn(f"{cad}: no mesh covers body {k + 1} of {n_bodies}; it is copied "
+                      "unchanged.", MeshcadWarning, stacklevel=2)
+    if n_bodies > 1:
+        field = _body_fields(mesh.reference_points, cells, mesh.points - mesh.reference_points,
+                             bnd.node_index, body_of_face[owner[tri]], n_bodies, frozen)
     node_face = owner[tri]
     timings["match"] = time.perf_counter() - t1
     progress(0.2, "morph")
 
     t2 = time.perf_counter()
     tol = tolerance if tolerance is not None else 1e-5 * cad_diag
-    morphed = morph_shape(shape, field, tolerance=tol, names=names)
+    morphed = morph_shape(shape, field, tolerance=tol, names=names,
+                          bodies=body_of_face if n_bodies > 1 else None, frozen=frozen)
     timings["morph"] = time.perf_counter() - t2
     progress(0.7, "check")
 
@@ -552,7 +663,8 @@ def morph_mesh(cad, mesh, *, tolerance=None, progress=None, read_time=0.0):
     return Morph(cad=os.fspath(cad), mesh=mesh, morphed=morphed, tolerance=tol,
                  match_distance=far, deviations=deviations, valid=not problems,
                  problems=problems, volume=volume, mesh_volume=mesh_vol, timings=timings,
-                 tessellation=(mp, mt, mo, surface_dev))
+                 tessellation=(mp, mt, mo, surface_dev), bodies=n_bodies,
+                 unchanged=tuple(k + 1 for k in frozen))
 
 
 def surface_distances(face, points):
@@ -569,6 +681,45 @@ def surface_distances(face, points):
         sas.ValueOfUV(gp_Pnt(*map(float, p)), 1e-9)
         out[j] = sas.Gap()
     return out
+
+
+def _body_fields(points, cells, values, boundary_nodes, node_body, n_bodies, frozen):
+    """A displacement (points, body) -> (m, 3) that interpolates each body's points in the
+    mesh regions (connected sets of cells) whose boundary nodes lie on that body: two
+    bodies meshed apart, touching or not, each take only their own elements' field.
+    Frozen bodies get zero."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from ..core.field import DisplacementField
+
+    rows, cols = [], []
+    for conn in cells.values():
+        conn = np.asarray(conn, np.int64)
+        rows.append(np.repeat(conn[:, 0], conn.shape[1]))
+        cols.append(conn.ravel())
+    r, c = np.concatenate(rows), np.concatenate(cols)
+    graph = coo_matrix((np.ones(len(r)), (r, c)), shape=(len(points), len(points)))
+    _, node_comp = connected_components(graph, directed=False)
+    comp_of = node_comp[boundary_nodes]
+    fields = {}
+    for k in range(n_bodies):
+        if k in frozen:
+            continue
+        comps = np.unique(comp_of[node_body == k])
+        sub = {t: conn[np.isin(node_comp[np.asarray(conn)[:, 0]], comps)]
+               for t, conn in cells.items()}
+        fields[k] = DisplacementField(points, {t: v for t, v in sub.items() if len(v)}, values)
+
+    def displacement(x, body):
+        out = np.zeros((len(x), 3))
+        for k, f in fields.items():
+            sel = np.flatnonzero(body == k)
+            if len(sel):
+                out[sel] = f(x[sel])
+        return out
+
+    return displacement
 
 
 def shape_to_text(shape):

@@ -154,20 +154,13 @@ def read_step_faces(path, *, unit=None):
     Returns
     -------
     shape : TopoDS_Shape
+        The file's one shape, or a compound of its shapes when it holds several.
     faces : list of (str, TopoDS_Face)
         Name ("" when the file gives none) and face, in the file's order.
     """
     from OCP.IFSelect import IFSelect_RetDone
     from OCP.Interface import Interface_Static
     from OCP.STEPCAFControl import STEPCAFControl_Reader
-    from OCP.TCollection import TCollection_ExtendedString
-    from OCP.TDataStd import TDataStd_Name
-    from OCP.TDF import TDF_LabelSequence
-    from OCP.TDocStd import TDocStd_Document
-    from OCP.TopAbs import TopAbs_FACE
-    from OCP.TopExp import TopExp_Explorer
-    from OCP.TopoDS import TopoDS
-    from OCP.XCAFDoc import XCAFDoc_DocumentTool
 
     quiet_occt()
     reader = STEPCAFControl_Reader()
@@ -179,34 +172,112 @@ def read_step_faces(path, *, unit=None):
     try:
         if reader.ReadFile(os.fspath(path)) != IFSelect_RetDone:
             raise KernelError(f"{path}: OCCT could not read the STEP file.")
-        doc = TDocStd_Document(TCollection_ExtendedString("MDTV-XCAF"))
+        doc = _xcaf_document()
         if not reader.Transfer(doc):
             raise KernelError(f"{path}: the STEP file holds no shape OCCT can transfer.")
     finally:
         if unit is not None and session:
             Interface_Static.SetCVal_s("xstep.cascade.unit", session)
+    return _named_faces(doc, path, "STEP")
+
+
+#: CAD files :func:`read_cad_faces` takes, by extension.
+CAD_EXTENSIONS = (".step", ".stp", ".igs", ".iges", ".brep", ".brp")
+
+
+def read_cad_faces(path):
+    """The faces of a CAD file with their names: STEP and IGES through XCAF (names where
+    the file has them), OCCT's own BREP (no names).
+
+    Returns
+    -------
+    shape : TopoDS_Shape
+    faces : list of (str, TopoDS_Face)
+    """
+    ext = os.path.splitext(os.fspath(path))[1].lower()
+    if ext in (".step", ".stp"):
+        return read_step_faces(path)
+    if ext in (".igs", ".iges"):
+        from OCP.IFSelect import IFSelect_RetDone
+        from OCP.IGESCAFControl import IGESCAFControl_Reader
+
+        quiet_occt()
+        reader = IGESCAFControl_Reader()
+        reader.SetNameMode(True)
+        if reader.ReadFile(os.fspath(path)) != IFSelect_RetDone:
+            raise KernelError(f"{path}: OCCT could not read the IGES file.")
+        doc = _xcaf_document()
+        if not reader.Transfer(doc):
+            raise KernelError(f"{path}: the IGES file holds no shape OCCT can transfer.")
+        return _named_faces(doc, path, "IGES")
+    if ext in (".brep", ".brp"):
+        from OCP.BRep import BRep_Builder
+        from OCP.BRepTools import BRepTools
+        from OCP.TopoDS import TopoDS_Shape
+
+        shape = TopoDS_Shape()
+        if not BRepTools.Read_s(shape, os.fspath(path), BRep_Builder()) or shape.IsNull():
+            raise KernelError(f"{path}: OCCT could not read the BREP file.")
+        return shape, [("", f) for f in _faces_in_order(shape)]
+    raise InputError(f"{path}: unknown CAD extension {ext or '(none)'!r}; give STEP (.step, "
+                     ".stp), IGES (.igs, .iges) or BREP (.brep).")
+
+
+def _xcaf_document():
+    from OCP.TCollection import TCollection_ExtendedString
+    from OCP.TDocStd import TDocStd_Document
+
+    return TDocStd_Document(TCollection_ExtendedString("MDTV-XCAF"))
+
+
+def _faces_in_order(shape):
+    from OCP.TopAbs import TopAbs_FACE
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    out = []
+    exp = TopExp_Explorer(shape, TopAbs_FACE)
+    while exp.More():
+        out.append(TopoDS.Face_s(exp.Current()))
+        exp.Next()
+    return out
+
+
+def _named_faces(doc, path, what):
+    """The shape of an XCAF document (a compound of its free shapes when it has several:
+    no body is dropped) and its faces with the names the document gives them."""
+    from OCP.BRep import BRep_Builder
+    from OCP.TDataStd import TDataStd_Name
+    from OCP.TDF import TDF_LabelSequence
+    from OCP.TopoDS import TopoDS_Compound
+    from OCP.XCAFDoc import XCAFDoc_DocumentTool
+
     tool = XCAFDoc_DocumentTool.ShapeTool_s(doc.Main())
     roots = TDF_LabelSequence()
     tool.GetFreeShapes(roots)
     if roots.Length() == 0:
-        raise KernelError(f"{path}: no shape in the STEP file.")
-    root = roots.Value(1)
-    shape = tool.GetShape_s(root)
+        raise KernelError(f"{path}: no shape in the {what} file.")
+    labels = [roots.Value(i) for i in range(1, roots.Length() + 1)]
+    if len(labels) == 1:
+        shape = tool.GetShape_s(labels[0])
+    else:
+        shape = TopoDS_Compound()
+        b = BRep_Builder()
+        b.MakeCompound(shape)
+        for lab in labels:
+            b.Add(shape, tool.GetShape_s(lab))
     names = {}
-    subs = TDF_LabelSequence()
-    tool.GetSubShapes_s(root, subs)
-    for i in range(1, subs.Length() + 1):
-        lab = subs.Value(i)
-        attr = TDataStd_Name()
-        if lab.FindAttribute(TDataStd_Name.GetID_s(), attr):
-            names[tool.GetShape_s(lab)] = attr.Get().ToExtString()
+    for root in labels:
+        subs = TDF_LabelSequence()
+        tool.GetSubShapes_s(root, subs)
+        for i in range(1, subs.Length() + 1):
+            lab = subs.Value(i)
+            attr = TDataStd_Name()
+            if lab.FindAttribute(TDataStd_Name.GetID_s(), attr):
+                names[tool.GetShape_s(lab)] = attr.Get().ToExtString()
     faces = []
-    exp = TopExp_Explorer(shape, TopAbs_FACE)
-    while exp.More():
-        f = TopoDS.Face_s(exp.Current())
-        name = next((n for s, n in names.items() if s.IsSame(f)), "")
-        faces.append((name, f))
-        exp.Next()
+    for f in _faces_in_order(shape):
+        faces.append((next((n for s, n in names.items() if s.IsSame(f)), ""), f))
     return shape, faces
 
 

@@ -575,8 +575,9 @@ class FitFaces(_Options, _Algorithm):
 # --------------------------------------------------------------------------------------
 # MorphCAD
 # --------------------------------------------------------------------------------------
-#: File extensions MorphCAD takes for the CAD.
-CAD_EXTENSIONS = (".step", ".stp")
+#: File extensions MorphCAD takes for the CAD (as cad.step.CAD_EXTENSIONS; repeated so
+#: that the setter needs no OCCT).
+CAD_EXTENSIONS = (".step", ".stp", ".igs", ".iges", ".brep", ".brp")
 
 
 class MorphCAD(_Displacement, _Algorithm):
@@ -592,7 +593,7 @@ class MorphCAD(_Displacement, _Algorithm):
     names it, "" detects U, DISP, displacement, ...). The topology is the CAD's at every
     time step; the CAD is read once per file version.
 
-    Properties: CADFileName (.step/.stp), Displacement, Scale (> 0), Tolerance (the
+    Properties: CADFileName (STEP, IGES or BREP), Displacement, Scale (> 0), Tolerance (the
     morphed faces against the displaced CAD; 0: 1e-5 of the CAD's diagonal).
     """
 
@@ -610,7 +611,8 @@ class MorphCAD(_Displacement, _Algorithm):
         _check_str(name, "CADFileName")
         ext = os.path.splitext(name)[1].lower()
         if name and ext not in CAD_EXTENSIONS:
-            raise InputError(f"CADFileName {name!r}: the CAD must be STEP (.step or .stp).")
+            raise InputError(f"CADFileName {name!r}: the CAD must be STEP (.step, .stp), IGES "
+                             "(.igs, .iges) or BREP (.brep).")
         self._set("_cad", name)
 
     def GetCADFileName(self):
