@@ -132,3 +132,46 @@ def test_one_element_under_an_affine_map_reproduces_its_polynomials(name):
     np.testing.assert_allclose(got_xi, xi, atol=1e-9)
     assert np.all(out == 0.0)
     np.testing.assert_allclose(f(x), poly(x), atol=1e-9)
+
+
+def _fine_mesh(kind):
+    pts, hexes = box_grid((6, 4, 3), size=(30.0, 20.0, 10.0))
+    return pts, ({"tetra": hex_to_tets(pts, hexes)} if kind == "tetra" else {"hexahedron": hexes})
+
+
+@pytest.mark.parametrize("kind", ["tetra", "hexahedron"])
+def test_the_recovered_linear_field_is_exact_for_a_quadratic(kind):
+    """On linear elements the recovered field (nodal values plus half the fitted nodal
+    gradients' Taylor steps) reproduces a quadratic field everywhere, where plain linear
+    interpolation errs by O(h^2); both pass through the nodal values."""
+    pts, cells = _fine_mesh(kind)
+    values = _quadratic(pts)
+    rec = DisplacementField(pts, cells, values)
+    plain = DisplacementField(pts, cells, values, recover=False)
+    x = np.random.default_rng(3).random((800, 3)) * [30, 20, 10]
+    np.testing.assert_allclose(rec(x), _quadratic(x), atol=1e-9)
+    err = np.abs(plain(x) - _quadratic(x)).max()
+    assert err > 1e-3  # what the recovery removes (h = 5: 0.01 * 25 / 8 ~ 0.03)
+    np.testing.assert_allclose(rec(pts), values, atol=1e-12)
+    np.testing.assert_allclose(plain(pts), values, atol=1e-12)
+
+
+def test_the_recovered_field_converges_an_order_faster_on_a_smooth_non_polynomial():
+    """Off the quadratics (waves 40 to 50 long) the recovered field's error falls by an
+    order more than linear interpolation's when h halves (O(h^3) against O(h^2)), and at
+    about 20 elements per wavelength it is several times smaller."""
+
+    def wave(x):
+        return np.column_stack([np.sin(x[:, 0] / 8.0), np.cos(x[:, 1] / 6.0), x[:, 2] * 0])
+
+    x = np.random.default_rng(4).random((2000, 3)) * [30, 20, 10]
+    errs = {}
+    for n in (6, 12):
+        pts, hexes = box_grid((n, 2 * n // 3, n // 2), size=(30.0, 20.0, 10.0))
+        cells = {"tetra": hex_to_tets(pts, hexes)}
+        for rec in (True, False):
+            e = DisplacementField(pts, cells, wave(pts), recover=rec)(x) - wave(x)
+            errs[n, rec] = np.sqrt(np.mean(e * e))
+    assert errs[6, False] / errs[12, False] < 5.0  # O(h^2): about 4
+    assert errs[6, True] / errs[12, True] > 8.0  # O(h^3) or better
+    assert errs[12, True] * 4 < errs[12, False], errs

@@ -341,48 +341,60 @@ def _trsf(rot, shift):
     return t
 
 
-def split_long(points, triangles, owner, limit):
-    """Triangles split in four at their edges' midpoints until no corner is farther than
-    ``limit`` from its centroid: the same surface (each child lies in its parent's plane),
-    in pieces a nearest-centroid search can rank."""
+def split_long(points, triangles, owner, limit, uv=None):
+    """Triangles halved at their longest edge until no corner is farther than ``limit``
+    from its centroid: the same surface (each half lies in its parent's plane), in
+    pieces a nearest-centroid search can rank. Halving the longest edge keeps a long
+    thin strip (a cylinder's length) to about length / limit pieces."""
     pts = [np.asarray(points, float)]
+    params = [np.zeros((len(pts[0]), 2)) if uv is None else np.asarray(uv, float)]
     tris = np.asarray(triangles, np.int64)
     own = np.asarray(owner)
     n = len(pts[0])
-    for _ in range(30):  # each round halves the long ones; 2^30 covers any ratio
+    for _ in range(60):  # each round halves the long ones; 2^60 covers any ratio
         corners = np.concatenate(pts)[tris]
         radius = np.linalg.norm(corners - corners.mean(1, keepdims=True), axis=2).max(1)
         big = radius > limit
         if not big.any():
             break
-        t = tris[big]
-        c = corners[big]
-        mids = np.concatenate([(c[:, 0] + c[:, 1]) / 2, (c[:, 1] + c[:, 2]) / 2,
-                               (c[:, 2] + c[:, 0]) / 2])
-        m = len(t)
-        ab, bc, ca = (n + np.arange(m), n + m + np.arange(m), n + 2 * m + np.arange(m))
-        n += 3 * m
-        pts.append(mids)
-        kids = np.concatenate([np.column_stack([t[:, 0], ab, ca]), np.column_stack([ab, t[:, 1], bc]),
-                               np.column_stack([ca, bc, t[:, 2]]), np.column_stack([ab, bc, ca])])
+        t, c = tris[big], corners[big]
+        # Roll each big triangle so that its longest edge is (0, 1).
+        lengths = np.linalg.norm(c - np.roll(c, -1, axis=1), axis=2)  # edges 01, 12, 20
+        k = lengths.argmax(1)
+        order = (np.arange(3)[None, :] + k[:, None]) % 3
+        t = np.take_along_axis(t, order, 1)
+        c = np.take_along_axis(c, order[..., None], 1)
+        mid = n + np.arange(len(t))
+        n += len(t)
+        pts.append((c[:, 0] + c[:, 1]) / 2)
+        q = np.concatenate(params)[t[:, :2]]  # a face's triangles do not cross its seam
+        params.append(q.mean(axis=1))
+        kids = np.concatenate([np.column_stack([t[:, 0], mid, t[:, 2]]),
+                               np.column_stack([mid, t[:, 1], t[:, 2]])])
         tris = np.concatenate([tris[~big], kids])
-        own = np.concatenate([own[~big], np.tile(own[big], 4)])
-    return np.concatenate(pts), tris, own
+        own = np.concatenate([own[~big], np.tile(own[big], 2)])
+    out = (np.concatenate(pts), tris, own)
+    return out + (np.concatenate(params),) if uv is not None else out
 
 
-def face_triangles(shape, faces, *, deflection):
+def face_triangles(shape, faces, *, deflection, uv=False):
     """One triangle mesh of ``faces`` (of ``shape``): points (p, 3), triangles (t, 3) and
-    each triangle's face index, for distances to the CAD."""
+    each triangle's face index, for distances to the CAD; with ``uv`` also each point's
+    surface parameters (p, 2)."""
     from .step import triangulate_face
 
-    pts, tris, owner, base = [], [], [], 0
+    pts, tris, owner, params, base = [], [], [], [], 0
     for i, f in enumerate(faces):
-        p, t = triangulate_face(f, deflection=deflection)
+        got = triangulate_face(f, deflection=deflection, uv=uv)
+        p, t = got[0], got[1]
         pts.append(p)
         tris.append(t + base)
         owner.append(np.full(len(t), i))
+        if uv:
+            params.append(got[2])
         base += len(p)
-    return np.concatenate(pts), np.concatenate(tris), np.concatenate(owner)
+    out = (np.concatenate(pts), np.concatenate(tris), np.concatenate(owner))
+    return out + (np.concatenate(params),) if uv else out
 
 
 # --------------------------------------------------------------------------------------
@@ -564,12 +576,15 @@ def morph_mesh(cad, mesh, *, tolerance=None, progress=None, read_time=0.0):
     ref = FEMesh(points=mesh.reference_points, cells=cells)
     bnd = boundary_surface(ref)
     diag = float(np.linalg.norm(np.ptp(bnd.points, axis=0)))
-    cp, ct, owner = face_triangles(shape, cad_faces, deflection=MATCH * diag / 5)
+    cp, ct, owner, cuv = face_triangles(shape, cad_faces, deflection=MATCH * diag / 5, uv=True)
     # BRepMesh's long strips (a plane, a cylinder's length) made no longer than the mesh's
     # edges, so the closest-point search settles each node among its nearest candidates.
     edge = np.linalg.norm(bnd.points[bnd.triangles] - bnd.points[np.roll(bnd.triangles, 1, 1)],
                           axis=2)
-    cp, ct, owner = split_long(cp, ct, owner, float(np.median(edge)))
+    # The coverage check takes BRepMesh's own nodes (points of the CAD); the split adds
+    # chord midpoints, for the closest-point search only.
+    cad_nodes = cp
+    cp, ct, owner, cuv = split_long(cp, ct, owner, float(np.median(edge)), cuv)
     cad_diag = float(np.linalg.norm(np.ptp(cp, axis=0)))
     allowed = MATCH * diag
     fe = TriangleMesh(bnd.points, bnd.triangles)
@@ -577,6 +592,7 @@ def morph_mesh(cad, mesh, *, tolerance=None, progress=None, read_time=0.0):
     body_of_face, n_bodies = face_bodies(shape, cad_faces)
     point_body = np.zeros(len(cp), np.int64)
     point_body[ct] = body_of_face[owner][:, None]
+    point_body = point_body[:len(cad_nodes)]  # split_long appends, so the nodes come first
     per_body = np.maximum(np.bincount(point_body, minlength=n_bodies), 1)
 
     def coverage(f):
@@ -584,7 +600,7 @@ def morph_mesh(cad, mesh, *, tolerance=None, progress=None, read_time=0.0):
         longest edge of the facet nearest to it (a chord's sagitta is at most half the
         chord, for any arc up to a half circle). A coarse mesh of a body covers all of
         it; a body no mesh covers, next to none of it."""
-        d, _, t, _ = fe.closest(cp * f)
+        d, _, t, _ = fe.closest(cad_nodes * f)
         near = d <= 0.5 * longest[t] + allowed
         return np.bincount(point_body, weights=near, minlength=n_bodies) / per_body
 
@@ -598,7 +614,10 @@ def morph_mesh(cad, mesh, *, tolerance=None, progress=None, read_time=0.0):
         return (TriangleMesh(cp * f, ct).closest(bnd.points)[0].max() <= allowed
                 and matches(coverage(f)))
 
-    dist, _, tri, _ = TriangleMesh(cp, ct).closest(bnd.points)
+    dist, _, tri, bary = TriangleMesh(cp, ct).closest(bnd.points)
+    # Each node's (u, v) on its CAD face: the seed of its projection onto the morphed
+    # face, which keeps the CAD face's parameters.
+    node_uv = np.einsum("nk,nkj->nj", bary, cuv[ct[tri]])
     far = float(dist.max())
     share = coverage(1.0)
     if far > allowed or not matches(share):
@@ -645,14 +664,14 @@ def morph_mesh(cad, mesh, *, tolerance=None, progress=None, read_time=0.0):
     # BRepMesh leaves chords of 0.05 mm on a fitted fillet at any deflection asked.)
     t3 = time.perf_counter()
     problems = tuple(check_problems(morphed.shape))
-    mp, mt, mo = face_triangles(morphed.shape, morphed.occ_faces, deflection=MATCH * diag / 5)
+    mp, mt, mo = face_triangles(morphed.shape, morphed.occ_faces, deflection=MATCH * diag)
     moved = mesh.points[bnd.node_index]
     deviations = {}
     for i, face in enumerate(morphed.occ_faces):  # loop over faces
         sel = np.flatnonzero(node_face == i)
         if not len(sel) or morphed.faces[i].status == "failed":
             continue
-        d = surface_distances(face, moved[sel])
+        d = surface_distances(face, moved[sel], seeds=node_uv[sel])
         deviations[i] = {"max_dist": float(d.max()), "mrms": float(np.sqrt(np.mean(d * d))),
                          "nodes": int(len(sel))}
     surface_dev = TriangleMesh(moved, bnd.triangles).closest(mp)[0]
@@ -667,18 +686,23 @@ def morph_mesh(cad, mesh, *, tolerance=None, progress=None, read_time=0.0):
                  unchanged=tuple(k + 1 for k in frozen))
 
 
-def surface_distances(face, points):
+def surface_distances(face, points, *, seeds=None):
     """Distance from each point to the face's surface (its orthogonal projection,
-    ``ShapeAnalysis_Surface.ValueOfUV``: a cached grid, then Newton; OCCT has no
-    vectorised call, so one call per point)."""
+    ``ShapeAnalysis_Surface``: Newton from ``seeds`` (m, 2), the points' likely (u, v),
+    else from a cached grid; OCCT has no vectorised call, so one call per point)."""
     from OCP.BRep import BRep_Tool
-    from OCP.gp import gp_Pnt
+    from OCP.gp import gp_Pnt, gp_Pnt2d
     from OCP.ShapeAnalysis import ShapeAnalysis_Surface
 
     sas = ShapeAnalysis_Surface(BRep_Tool.Surface_s(face))
     out = np.empty(len(points))
-    for j, p in enumerate(np.asarray(points, float)):
-        sas.ValueOfUV(gp_Pnt(*map(float, p)), 1e-9)
+    pts = np.asarray(points, float)
+    for j, p in enumerate(pts):
+        q = gp_Pnt(*map(float, p))
+        if seeds is None:
+            sas.ValueOfUV(q, 1e-9)
+        else:
+            sas.NextValueOfUV(gp_Pnt2d(float(seeds[j, 0]), float(seeds[j, 1])), q, 1e-9, -1.0)
         out[j] = sas.Gap()
     return out
 

@@ -13,6 +13,15 @@ no element (a curved CAD face lies off the mesh's faceted boundary by its chorda
 takes the element it is least outside of, with the field extrapolated a little way:
 the element's polynomial continued, which is what the FE solution says there. A point
 farther out takes the value at its closest point on the boundary.
+
+On linear elements (tet4, hex8, wedge6) the field is by default the recovered one,
+``u*(X) = sum_i N_i(X) (U_i + G_i (X - X_i) / 2)``, with ``G_i`` each node's gradient from
+a quadratic least-squares fit of the nodal values over its two rings of neighbours. It
+still passes through every nodal value, and it is exact for a quadratic field: with
+``E(X) = sum_i N_i(X) d_i^T H d_i / 2`` (``d_i = X_i - X``), linear interpolation gives
+``u + E`` and the nodes' Taylor planes give ``u - E``, so their mean is ``u``. It takes the
+piecewise-linear field's O(h^2) kinks between nodes (what a morph of a tet4 result would
+otherwise follow) down to the gradient fit's error.
 """
 
 from __future__ import annotations
@@ -21,6 +30,7 @@ from dataclasses import dataclass
 from itertools import product
 
 import numpy as np
+from scipy.sparse import coo_matrix
 from scipy.spatial import cKDTree
 
 from ..errors import InputError, MeshTopologyError
@@ -133,6 +143,18 @@ INSIDE = 1e-9
 #: Candidate elements tried per point (nearest centroids), then more for points found in
 #: none of them.
 CANDIDATES = (1, 4, 16, 64)
+#: Candidates after which a point near an element (within EXTRAPOLATE) is settled.
+SETTLED = 16
+#: How far outside its element (natural coordinates) a point takes the element's
+#: polynomial continued; farther, the value at its closest boundary point.
+EXTRAPOLATE = 0.5
+#: Element types whose field is recovered (module docstring): the linear ones.
+LINEAR = ("tetra", "hexahedron", "wedge")
+#: Nodes per gradient fit: a quadratic in 3 variables has 10 coefficients; with fewer
+#: neighbours the fit is linear (4), with fewer still the node keeps no gradient.
+QUADRATIC, LINEAR_FIT = 10, 4
+#: Nodes per batch of gradient fits (bounds the (batch, neighbours, 10) arrays).
+BATCH = 20000
 
 
 class DisplacementField:
@@ -148,7 +170,7 @@ class DisplacementField:
         The nodal field (the displacement).
     """
 
-    def __init__(self, points, cells, values):
+    def __init__(self, points, cells, values, *, recover=True):
         self.points = np.asarray(points, float)
         self.values = np.asarray(values, float)
         if self.values.ndim == 1:
@@ -172,6 +194,9 @@ class DisplacementField:
         self._local = np.concatenate([np.arange(len(c)) for _, c in self.blocks])
         self._tree = cKDTree(np.concatenate(centres))
         self._boundary = None  # the boundary surface, for distances outside
+        linear = [conn for el, conn in self.blocks if el.name in LINEAR]
+        self._gradients = (recovered_gradients(self.points, self.values, linear)
+                           if recover and linear else None)
 
     def _invert(self, b, idx, x):
         """Natural coordinates of points ``x`` (m, 3) in cells ``idx`` of block b, and
@@ -253,12 +278,19 @@ class DisplacementField:
                 block[sel] = b
                 cell[sel] = idx[pick][better]
                 xi_best[sel] = xi[pick][better]
-            todo = todo[best[todo] > INSIDE]
+            # A point a little outside its nearest elements (a curved CAD face off the
+            # facets: half the samples of a coarse mesh), or one Newton reaches in none of
+            # them (outside a curved element, whose map may not invert there), is outside
+            # the mesh once SETTLED candidates have not taken it in: only points well
+            # outside elements that do invert (a big element's centroid can be farther
+            # than small neighbours') go on.
+            b = best[todo]
+            todo = todo[(b > INSIDE) if k < SETTLED else ((b > EXTRAPOLATE) & np.isfinite(b))]
             if k == total:
                 break
         return block, cell, xi_best, best
 
-    def __call__(self, x, *, extrapolate=0.5):
+    def __call__(self, x, *, extrapolate=None):
         """The field at points ``x`` (m, 3) -> (m, d).
 
         ``extrapolate``: how far outside its element (in natural coordinates) a point may
@@ -267,7 +299,7 @@ class DisplacementField:
         """
         x = np.atleast_2d(np.asarray(x, float))
         block, cell, xi, out = self.locate(x)
-        far = out > extrapolate
+        far = out > (EXTRAPOLATE if extrapolate is None else extrapolate)
         if np.any(far):
             y = self._surface().closest(x[far])[1]
             b2, c2, xi2, _ = self.locate(y)
@@ -275,9 +307,15 @@ class DisplacementField:
         res = np.empty((len(x), self.values.shape[1]))
         for b, (el, conn) in enumerate(self.blocks):
             sel = np.flatnonzero(block == b)
-            if len(sel):
-                res[sel] = np.einsum("mk,mkd->md", el.shape(xi[sel]),
-                                     self.values[conn[cell[sel]]])
+            if not len(sel):
+                continue
+            nodes = conn[cell[sel]]
+            vals = self.values[nodes]
+            if self._gradients is not None and el.name in LINEAR:
+                # u* = sum_i N_i (U_i + G_i (X - X_i) / 2), the nodes' half Taylor steps.
+                d = x[sel][:, None, :] - self.points[nodes]
+                vals = vals + 0.5 * np.einsum("mkdj,mkj->mkd", self._gradients[nodes], d)
+            res[sel] = np.einsum("mk,mkd->md", el.shape(xi[sel]), vals)
         return res
 
     def distance_outside(self, x):
@@ -302,3 +340,56 @@ class DisplacementField:
             b = boundary_surface(FEMesh(points=self.points, cells=cells))
             self._boundary = TriangleMesh(b.points, b.triangles)
         return self._boundary
+
+
+def _rings(n, cells, rings=2):
+    """(n, n) boolean CSR: node j within ``rings`` element steps of node i."""
+    rows, cols = [], []
+    for conn in cells:
+        conn = np.asarray(conn, np.int64)
+        k = conn.shape[1]
+        rows.append(np.repeat(conn, k, axis=1).ravel())
+        cols.append(np.tile(conn, (1, k)).ravel())
+    r, c = np.concatenate(rows), np.concatenate(cols)
+    one = coo_matrix((np.ones(len(r)), (r, c)), shape=(n, n)).tocsr()
+    one.data[:] = 1.0
+    out = one
+    for _ in range(rings - 1):
+        out = out @ one
+        out.data[:] = 1.0
+    return out
+
+
+def recovered_gradients(points, values, cells):
+    """Each node's field gradient, (n, d, 3), from a least-squares quadratic (a linear
+    fit where the node has fewer than :data:`QUADRATIC` neighbours, none below
+    :data:`LINEAR_FIT`) over the nodes within two element steps: exact where the field
+    is quadratic."""
+    n, dims = len(points), values.shape[1]
+    grads = np.zeros((n, dims, 3))
+    ring = _rings(n, cells)
+    used = np.flatnonzero(np.diff(ring.indptr) > 0)
+    for start in range(0, len(used), BATCH):  # batches of nodes, each fully vectorised
+        nodes = used[start:start + BATCH]
+        sub = ring[nodes]
+        counts = np.diff(sub.indptr)
+        width = int(counts.max())
+        slot = np.arange(len(sub.indices)) - np.repeat(sub.indptr[:-1], counts)
+        nb = np.repeat(nodes[:, None], width, axis=1)  # padding: the node itself (d = 0)
+        nb[np.repeat(np.arange(len(nodes)), counts), slot] = sub.indices
+        d = points[nb] - points[nodes][:, None, :]
+        scale = np.sqrt((d * d).sum(-1).max(1))
+        scale[scale == 0] = 1.0
+        e = d / scale[:, None, None]
+        x, y, z = e[..., 0], e[..., 1], e[..., 2]
+        basis = np.stack([np.ones_like(x), x, y, z, x * x, y * y, z * z, x * y, y * z, z * x], -1)
+        rhs = values[nb] - values[nodes][:, None, :]
+        for size, sel in ((10, counts >= QUADRATIC), (4, (counts >= LINEAR_FIT) & (counts < QUADRATIC))):
+            if not sel.any():
+                continue
+            a = basis[sel][..., :size]
+            ata = np.einsum("nki,nkj->nij", a, a)
+            ata += 1e-12 * np.trace(ata, axis1=1, axis2=2)[:, None, None] * np.eye(size)
+            coef = np.linalg.solve(ata, np.einsum("nki,nkd->nid", a, rhs[sel]))
+            grads[nodes[sel]] = np.transpose(coef[:, 1:4, :], (0, 2, 1)) / scale[sel][:, None, None]
+    return grads
