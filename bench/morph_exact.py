@@ -5,7 +5,9 @@ its STEP (tet4 and tet10, uniform size h: h = 5 puts 8 segments round the hole),
 ``u = (0, 0, a x^2)`` (a = 0.002: 3.2 mm of lift; it keeps volumes). Per case, against the
 exactly deformed CAD (its triangulation's nodes moved by u):
 
-- ``field``: the FE field's own interpolation error at the CAD's points (max |u_h - u|):
+- ``field``: the FE field's own interpolation error at the CAD's points (max |u_h - u|,
+  the elements' shape functions), and ``recovered``: that of the field the morph uses (on
+  linear elements the recovered one, :mod:`meshcad_vtk.core.field`):
   what no morph can beat;
 - ``mesh``: the exact part's distance to the deformed FE boundary (its nodes are exact;
   its facets carry the chordal error);
@@ -86,15 +88,17 @@ def main():
                 vtu = tm._mesh(cad, d / f"{kind}_{h}.vtu", order, size=h)
                 mesh = read_fe(vtu)
                 cells = {k: c for k, c in mesh.cells.items() if k.startswith("tetra")}
-                field = DisplacementField(mesh.reference_points, cells,
-                                          mesh.points - mesh.reference_points)
-                field_err = float(np.linalg.norm(field(x0) - tm.exact(x0), axis=1).max())
+                u = mesh.points - mesh.reference_points
+                raw = DisplacementField(mesh.reference_points, cells, u, recover=False)
+                rec = DisplacementField(mesh.reference_points, cells, u)
+                field_err = float(np.linalg.norm(raw(x0) - tm.exact(x0), axis=1).max())
+                rec_err = float(np.linalg.norm(rec(x0) - tm.exact(x0), axis=1).max())
                 b = boundary_surface(mesh)
                 # The facets' error: the exact part's points to the deformed facets.
                 mesh_err = float(TriangleMesh(mesh.points[b.node_index], b.triangles)
                                  .closest(exact_pts)[0].max())
                 row = {"case": f"{kind} h={h:g}", "nodes": len(mesh.points), "field": field_err,
-                       "mesh": mesh_err}
+                       "recovered": rec_err, "mesh": mesh_err}
                 for cmd in ("morph", "reconstruct"):
                     out = d / f"{kind}_{h}_{cmd}.step"
                     argv = ([*exe, "morph", str(cad), str(vtu), "-o", str(out)] if cmd == "morph"
@@ -110,11 +114,13 @@ def main():
                     row[cmd] = (mx, rms, (v - vol) / vol, sec)
                 rows.append(row)
                 print(row, flush=True)
-    print("\n| case | nodes | field max | mesh max | morph max | morph RMS | morph vol | "
-          "morph s | reconstruct max | reconstruct RMS | reconstruct vol | reconstruct s |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("\n| case | nodes | field max | recovered max | mesh max | morph max | morph RMS | "
+          "morph vol | morph s | reconstruct max | reconstruct RMS | reconstruct vol | "
+          "reconstruct s |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        cells = [r["case"], str(r["nodes"]), f"{r['field']:.2e}", f"{r['mesh']:.2e}"]
+        cells = [r["case"], str(r["nodes"]), f"{r['field']:.2e}", f"{r['recovered']:.2e}",
+                 f"{r['mesh']:.2e}"]
         for cmd in ("morph", "reconstruct"):
             mx, rms, v, sec = r[cmd]
             cells += ([f"{mx:.2e}", f"{rms:.2e}", f"{100 * v:+.3f}%", f"{sec:.1f}"]

@@ -388,8 +388,9 @@ def recovered_gradients(points, values, cells):
             if not sel.any():
                 continue
             a = basis[sel][..., :size]
-            ata = np.einsum("nki,nkj->nij", a, a)
+            at = np.transpose(a, (0, 2, 1))
+            ata = at @ a  # batched matmul (BLAS), not einsum
             ata += 1e-12 * np.trace(ata, axis1=1, axis2=2)[:, None, None] * np.eye(size)
-            coef = np.linalg.solve(ata, np.einsum("nki,nkd->nid", a, rhs[sel]))
+            coef = np.linalg.solve(ata, at @ rhs[sel])
             grads[nodes[sel]] = np.transpose(coef[:, 1:4, :], (0, 2, 1)) / scale[sel][:, None, None]
     return grads
