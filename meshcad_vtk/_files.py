@@ -189,3 +189,14 @@ def atomic_write_text(path, text):
                 fh.write(text)
         except OSError as exc:
             raise InputError(f"{path}: cannot write ({exc}).") from exc
+
+
+def json_default(o):
+    """``json.dumps(default=...)`` for numpy scalars and arrays."""
+    import numpy as np
+
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")

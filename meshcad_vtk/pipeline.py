@@ -14,8 +14,8 @@ import os
 import time
 from dataclasses import dataclass
 
-import numpy as np
 
+from ._files import json_default
 from ._version import __version__
 from .core.model import Model, fit_faces, mesh_volume
 from .core.options import FitOptions
@@ -190,7 +190,7 @@ class Reconstruction(Model):
         """Write :meth:`report` as JSON, atomically."""
         from .io.write import atomic_write_text
 
-        atomic_write_text(path, json.dumps(self.report(), indent=2, default=_json_default))
+        atomic_write_text(path, json.dumps(self.report(), indent=2, default=json_default))
 
     def write_vtk(self, path, *, samples=None):
         """Write the sampled faces (point arrays ``deviation``, ``face_id``) as .vtu/.vtk."""
@@ -200,14 +200,6 @@ class Reconstruction(Model):
         write_surface(path, pts, tris, point_data=data)
 
 
-
-
-def _json_default(o):
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
 def _mesh_of(source, displacement, scale, step):

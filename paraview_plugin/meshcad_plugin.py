@@ -79,6 +79,25 @@ def _help(name):
     return _doc(text)
 
 
+def _input_displacement(doc):
+    """The Displacement property of a filter that takes an FE dataset: the input's
+    3-component point arrays, (auto) first; and its Scale."""
+    def wrap(cls_fn):
+        fn = _doc(doc)(cls_fn)
+        fn = smdomain.xml(f'<ArrayListDomain name="array_list" attribute_type="Vectors" '
+                          f'input_domain_name="vector_point_arrays" none_string="{AUTO}">'
+                          f'<RequiredProperties><Property name="Input" function="Input"/>'
+                          f'</RequiredProperties></ArrayListDomain>')(fn)
+        return smproperty.stringvector(name="Displacement", default_values=AUTO)(fn)
+    return wrap
+
+
+def _scale_property(fn):
+    fn = _doc("Factor on the displacement field (> 0).")(fn)
+    fn = smdomain.doublerange(min=0.0)(fn)
+    return smproperty.doublevector(name="Scale", default_values=1.0)(fn)
+
+
 def _choices(name):
     return _string_list(*_OPT[name].choices)
 
@@ -161,21 +180,15 @@ class MeshcadFEReader(_filters.FEReader):
 @smdomain.xml('<InputArrayDomain name="vector_point_arrays" attribute_type="point" '
               'number_of_components="3" optional="1"/>')
 class MeshcadBoundaryFaces(_filters.BoundaryFaces):
-    @smproperty.stringvector(name="Displacement", default_values=AUTO)
-    @smdomain.xml(f'<ArrayListDomain name="array_list" attribute_type="Vectors" '
-                  f'input_domain_name="vector_point_arrays" none_string="{AUTO}">'
-                  f'<RequiredProperties><Property name="Input" function="Input"/>'
-                  f'</RequiredProperties></ArrayListDomain>')
-    @_doc("Displacement field of the input (a 3-component point array) to add to the "
-          "points, times Scale, for results opened with ParaView's own readers. (auto): a "
-          "field named U, DISP, displacement, ... when the input has one, unless the input "
-          "is already deformed (the meshcad reader's output is).")
+    @_input_displacement(
+        "Displacement field of the input (a 3-component point array) to add to the "
+        "points, times Scale, for results opened with ParaView's own readers. (auto): a "
+        "field named U, DISP, displacement, ... when the input has one, unless the input "
+        "is already deformed (the meshcad reader's output is).")
     def SetDisplacement(self, name):
         return super().SetDisplacement(_auto(_text(name)))
 
-    @smproperty.doublevector(name="Scale", default_values=1.0)
-    @smdomain.doublerange(min=0.0)
-    @_doc("Factor on the displacement field (> 0).")
+    @_scale_property
     def SetScale(self, scale):
         return super().SetScale(scale)
 
@@ -320,20 +333,14 @@ class MeshcadMorphCAD(_filters.MorphCAD):
     def SetCADFileName(self, name):
         return super().SetCADFileName(_text(name))
 
-    @smproperty.stringvector(name="Displacement", default_values=AUTO)
-    @smdomain.xml(f'<ArrayListDomain name="array_list" attribute_type="Vectors" '
-                  f'input_domain_name="vector_point_arrays" none_string="{AUTO}">'
-                  f'<RequiredProperties><Property name="Input" function="Input"/>'
-                  f'</RequiredProperties></ArrayListDomain>')
-    @_doc("Displacement field of the input (a 3-component point array), for results "
-          "opened with ParaView's own readers. (auto): the meshcad reader's own field, "
-          "else one named U, DISP, displacement, ...")
+    @_input_displacement(
+        "Displacement field of the input (a 3-component point array), for results opened "
+        "with ParaView's own readers. (auto): the meshcad reader's own field, else one "
+        "named U, DISP, displacement, ...")
     def SetDisplacement(self, name):
         return super().SetDisplacement(_auto(_text(name)))
 
-    @smproperty.doublevector(name="Scale", default_values=1.0)
-    @smdomain.doublerange(min=0.0)
-    @_doc("Factor on the displacement field (> 0).")
+    @_scale_property
     def SetScale(self, scale):
         return super().SetScale(scale)
 

@@ -485,17 +485,9 @@ class Morph:
         return self.step
 
     def write_report(self, path):
-        from .._files import atomic_write_text
+        from .._files import atomic_write_text, json_default
 
-        atomic_write_text(path, json.dumps(self.report(), indent=2, default=_plain))
-
-
-def _plain(o):
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(f"{type(o).__name__} is not JSON serialisable")
+        atomic_write_text(path, json.dumps(self.report(), indent=2, default=json_default))
 
 
 def _closed_volume(points, triangles):

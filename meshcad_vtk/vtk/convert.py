@@ -24,6 +24,7 @@ import numpy as np
 
 from ..core.options import OPTIONS, FitOptions
 from ..core.topology.mesh import SURFACE_CELLS, VOLUME_CELLS, FEMesh
+from .._files import json_default
 from ..errors import InputError
 from ..io import apply_displacement, check_scale, pick_displacement
 
@@ -676,13 +677,7 @@ def _model_json(rec):
     m = rec.mesh
     return json.dumps({"source": m.source or "", "displacement": m.displacement,
                        "scale": float(m.scale), "diagonal": float(m.diagonal),
-                       "options": rec.options.as_dict()}, default=_json_default)
-
-
-def _json_default(o):
-    if isinstance(o, np.generic):
-        return o.item()
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+                       "options": rec.options.as_dict()}, default=json_default)
 
 
 def _face_fields(fr):
@@ -1004,7 +999,7 @@ def morph_blocks(res, brep_text):
         blocks.append((f"face_{i + 1}", block))
     mb = multiblock(blocks)
     fd = mb.GetFieldData()
-    set_field(fd, "model", json.dumps(report, default=_json_default))
+    set_field(fd, "model", json.dumps(report, default=json_default))
     set_field(fd, MORPH_SHAPE, brep_text)
     fd.AddArray(_string_array(MORPH_NAMES, [f.name or "" for f in res.morphed.faces]))
     return mb

@@ -105,6 +105,17 @@ class _Algorithm(VTKPythonAlgorithmBase):
             self._warning(str(w.message))
         return ok, value
 
+    def _produce(self, out_info, cls, fn, inp, text):
+        """RequestData's common course: ``fn(inp)`` through :meth:`_call`, its result
+        into the output (a ``cls``), progress from 0 to 1."""
+        self._progress(0.0, text)
+        ok, out = self._call(fn, inp)
+        if not ok:
+            return 0
+        _output(cls, out_info).ShallowCopy(out)
+        self._progress(1.0)
+        return 1
+
     def _progress(self, fraction, text=None):
         if text:
             self.SetProgressText(text)
@@ -387,14 +398,8 @@ class BoundaryFaces(_Options, _Displacement, _Algorithm):
         self._scale = 1.0
 
     def RequestData(self, request, in_info, out_info):
-        inp = vtkDataSet.GetData(in_info[0], 0)
-        self._progress(0.0, "boundary")
-        ok, out = self._call(self._faces, inp)
-        if not ok:
-            return 0
-        _output(vtkPolyData, out_info).ShallowCopy(out)
-        self._progress(1.0)
-        return 1
+        return self._produce(out_info, vtkPolyData, self._faces,
+                             vtkDataSet.GetData(in_info[0], 0), "boundary")
 
     def _faces(self, inp):
         from ..core.topology.boundary import boundary_surface
@@ -632,13 +637,7 @@ class MorphCAD(_Displacement, _Algorithm):
         if inp is None:
             self._error("the input is not a vtkDataSet; connect an FE result.")
             return 0
-        self._progress(0.0, "morph")
-        ok, mb = self._call(self._morph, inp)
-        if not ok:
-            return 0
-        _output(vtkMultiBlockDataSet, out_info).ShallowCopy(mb)
-        self._progress(1.0)
-        return 1
+        return self._produce(out_info, vtkMultiBlockDataSet, self._morph, inp, "morph")
 
     def _morph(self, inp):
         from ..cad.morph import morph_mesh, shape_to_text  # OCCT only here
