@@ -327,9 +327,10 @@ def _morph_summary(res, out):
                 else "moved rigidly")
         lines.append(f"  face {f['id']:>4} {f['name'] or '':<12} {what} fit "
                      f"{f['sample_deviation']:.3g}, {dev}: {f['status']}")
+    volume = ("an open shell, no volume" if m["volume"] is None else
+              f"volume={m['volume']:.7g} (the deformed mesh's {m['mesh_volume']:.7g})")
     lines.append(f"B-rep: valid={m['valid']} faces={m['faces']} max edge tolerance="
-                 f"{m['max_edge_tolerance']:.3g} volume={m['volume']:.7g} (the deformed "
-                 f"mesh's {m['mesh_volume']:.7g})")
+                 f"{m['max_edge_tolerance']:.3g} {volume}")
     lines.append(f"wrote {out}")
     return "\n".join(lines)
 

@@ -409,3 +409,50 @@ def test_a_body_no_mesh_covers_is_copied_unchanged_with_a_warning(case, tmp_path
     report = json.loads((tmp_path / "both.json").read_text())
     assert report["model"]["bodies_unchanged"] == []
     assert "unchanged" not in [f["kind"] for f in report["faces"]]
+
+
+def test_a_shell_mesh_morphs_its_open_face(tmp_path, capsys):
+    """An open face (a quarter cylinder, r 20, 40 long) meshed with triangles only: the
+    morph interpolates on the shell, the face stays one open face, and it lands on the
+    exactly moved face far closer than the linear triangles' own field does."""
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace
+    from OCP.Geom import Geom_CylindricalSurface
+    from OCP.gp import gp_Ax3, gp_Dir, gp_Pnt
+
+    from meshcad_vtk.cad.brep import count
+    from meshcad_vtk.cad.step import read_step
+    from meshcad_vtk.core.field import ShellField
+
+    surf = Geom_CylindricalSurface(gp_Ax3(gp_Pnt(0, 0, 0), gp_Dir(0, 1, 0)), 20.0)
+    face = BRepBuilderAPI_MakeFace(surf, 0.0, np.pi / 2, 0.0, 40.0, 1e-7).Face()
+    cad = _write_cad(tmp_path / "sheet.step", face)
+    gmsh.initialize(["-noenv"])
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.model.occ.importShapes(str(cad))
+        gmsh.model.occ.synchronize()
+        gmsh.option.setNumber("Mesh.MeshSizeMax", 5.0)
+        gmsh.option.setNumber("Mesh.MeshSizeMin", 5.0)
+        gmsh.model.mesh.generate(2)
+        gmsh.write(str(tmp_path / "sheet.msh"))
+    finally:
+        gmsh.finalize()
+    m = meshio.read(tmp_path / "sheet.msh")
+    tris = [(c.type, c.data) for c in m.cells if c.type == "triangle"]
+    vtu = tmp_path / "sheet.vtu"
+    meshio.write(vtu, meshio.Mesh(m.points, tris, point_data={"U": exact(m.points)}))
+    out, rep = tmp_path / "sheet_m.step", tmp_path / "sheet.json"
+    code, stdout, err = run_cli(["morph", cad, vtu, "-o", out, "--report", rep], capsys)
+    assert code == 0, err
+    report = json.loads(rep.read_text())
+    assert report["model"]["valid"] and report["model"]["volume"] is None
+    assert "open shell" in stdout
+    shape = read_step(out)
+    assert count(shape, "FACE") == 1 and count(shape, "SOLID") == 0
+    from meshcad_vtk.cad.morph import face_triangles, faces_of, surface_distances
+
+    p0, _, _ = face_triangles(face, [face], deflection=0.05)
+    gap = surface_distances(faces_of(shape)[0], p0 + exact(p0))
+    plain = ShellField(m.points, dict(tris), exact(m.points), recover=False)
+    field_err = np.linalg.norm(plain(p0) - exact(p0), axis=1).max()
+    assert gap.max() < field_err / 5, (gap.max(), field_err)

@@ -16,9 +16,9 @@ Per case (input ``tagged.msh``: undeformed nodes and the nodal field U = phi(X) 
 Targets (issue 11): the CAD's topology in every run; tet4 MRMS <= 1.5x and max <= 2x the
 field's own error (or a max within the morph's fit tolerance) and at least 3x below
 reconstruct's MRMS (where reconstruct's is over 3x that tolerance); tet10 MRMS <= 1e-5 and max
-<= 5e-5 of the diagonal; exit 0 and the volume within 0.5 % of the exact part's; morph
-seconds <= reconstruct's. Shell cases (open faces) have no volume cells to interpolate
-in: counted apart, as the morph does not take them yet.
+<= 5e-5 of the diagonal; exit 0 and the volume within 0.5 % of the exact part's (solids);
+morph seconds <= reconstruct's. Shell cases (open faces) are morphed on their surface
+elements (core.field.ShellField).
 """
 
 from __future__ import annotations
@@ -93,13 +93,15 @@ def field_figures(case_dir, x, w, exact, diag):
     """The FE field's own interpolation error at the CAD's points, |X + u_h(X) - phi(X)|
     with the elements' shape functions, and beside it (``recovered``) that of the field
     the morph uses (on linear elements the recovered one, :mod:`meshcad_vtk.core.field`)."""
-    from meshcad_vtk.core.field import DisplacementField
+    from meshcad_vtk.cad.morph import SURFACE_TYPES
+    from meshcad_vtk.core.field import DisplacementField, ShellField
 
     from .files import read_msh
 
     points, u, cells = read_msh(Path(case_dir) / "tagged.msh")
-    raw = DisplacementField(points, dict(cells), u, recover=False)
-    rec = DisplacementField(points, dict(cells), u)
+    kind = ShellField if all(t in SURFACE_TYPES for t, _ in cells) else DisplacementField
+    raw = kind(points, dict(cells), u, recover=False)
+    rec = kind(points, dict(cells), u)
     out = _figures(np.linalg.norm(x + raw(x) - exact, axis=1), w, diag)
     out["recovered"] = _figures(np.linalg.norm(x + rec(x) - exact, axis=1), w, diag)
     return out
@@ -138,8 +140,6 @@ def _morph_one(task):
     rec = dict(case=case["id"], family=case["family"], element=case["element"],
                order=case["order"], shell=case["shell"], exit=code,
                seconds=round(time.perf_counter() - t0, 2), stderr=stderr.strip()[-STDERR_TAIL:])
-    if case["shell"]:
-        return rec
     x, w, exact, diag = exact_points(case_dir, case["deformation"])
     rec["field"] = field_figures(case_dir, x, w, exact, diag)
     rec["cad"] = _counts(case_dir / "cad.step")
@@ -168,7 +168,8 @@ def targets(case, rec):
     s, f = rec.get("score"), rec.get("field")
     if rec["exit"] != 0 or s is None:
         last = rec["stderr"].splitlines()[-1] if rec["stderr"] else ""
-        return {n: (False, f"exit {rec['exit']}: {last}") for n in ("topology", "accuracy", "volume")}
+        names = ("topology", "accuracy") + (() if case["shell"] else ("volume",))
+        return {n: (False, f"exit {rec['exit']}: {last}") for n in names}
     e = s["exact"]
     same = rec["counts"] == rec["cad"]
     out["topology"] = (same and s["valid"], "" if same and s["valid"] else
@@ -184,9 +185,10 @@ def targets(case, rec):
         why = (f"MRMS {e['rms_rel']:.2g}, max {e['max_rel']:.2g} of the diagonal (the field's "
                f"{f['rms_rel']:.2g}, {f['max_rel']:.2g})")
     out["accuracy"] = (ok, "" if ok else why)
-    vol = s.get("volume_error")
-    out["volume"] = (vol is not None and abs(vol) <= 5e-3,
-                     "" if vol is not None and abs(vol) <= 5e-3 else f"volume error {vol}")
+    if not case["shell"]:
+        vol = s.get("volume_error")
+        out["volume"] = (vol is not None and abs(vol) <= 5e-3,
+                         "" if vol is not None and abs(vol) <= 5e-3 else f"volume error {vol}")
     r = rec.get("reconstruct")
     # Where reconstruct is already within 3x the morph's tolerance, the tolerance, not the
     # method, decides: the target does not apply.
@@ -218,7 +220,6 @@ def run_morph_corpus(out, *, jobs=1, k=None, timeout=900, compare=True, log=prin
             runs.append(rec)
             bad = [n for n, (ok, _) in rec.get("targets", {}).items() if not ok]
             log(f"{rec['case']}: exit {rec['exit']} in {rec['seconds']} s"
-                + (" (shell: not morphed)" if rec["shell"] else "")
                 + (f", failed {', '.join(bad)}" if bad else ""))
     finally:
         if pool:
@@ -229,7 +230,7 @@ def run_morph_corpus(out, *, jobs=1, k=None, timeout=900, compare=True, log=prin
 def morph_table(runs):
     """Markdown: per (family, element) pass counts, then the accuracy and speed figures."""
     names = ["topology", "accuracy", "volume", "3x reconstruct", "speed"]
-    solid = [r for r in runs if not r["shell"]]
+    solid = runs  # shells too: every target but the volume applies
     groups = defaultdict(list)
     for r in solid:
         groups[(r["family"], r["element"])].append(r)
@@ -246,10 +247,6 @@ def morph_table(runs):
     for key in sorted(groups):
         lines.append("| " + " | ".join(list(key) + cells(groups[key])) + " |")
     lines.append("| **total** | | " + " | ".join(cells(solid)) + " |")
-    shells = [r for r in runs if r["shell"]]
-    if shells:
-        lines.append(f"\nShell cases (not morphed: no volume cells): {len(shells)}, exit "
-                     f"{sorted({str(r['exit']) for r in shells})}.")
     lines.append("\n| element | runs | morph MRMS / diag (median, max) | field's own "
                  "(median, max) | reconstruct MRMS (median) | morph s / reconstruct s (median) |")
     lines.append("|---|---|---|---|---|---|")

@@ -411,6 +411,8 @@ UNIT_FACTORS = {10.0: ("cm", "mm"), 25.4: ("in", "mm"), 1000.0: ("m", "mm"),
 #: Volume cells the displacement is interpolated in.
 VOLUME_TYPES = ("tetra", "tetra10", "hexahedron", "hexahedron20", "hexahedron27",
                 "wedge", "wedge15")
+#: Shell cells, for a mesh with no volume cells (core.field.ShellField).
+SURFACE_TYPES = ("triangle", "triangle6", "triangle7", "quad", "quad8", "quad9")
 
 
 @dataclass
@@ -540,7 +542,7 @@ def morph_mesh(cad, mesh, *, tolerance=None, progress=None, read_time=0.0):
     InputError
         No displacement, no volume cells, or a mesh that does not lie on the CAD.
     """
-    from ..core.field import DisplacementField
+    from ..core.field import DisplacementField, ShellField
     from ..core.topology.boundary import boundary_surface
     from ..core.topology.geometry import TriangleMesh
     from ..core.topology.mesh import FEMesh
@@ -555,10 +557,17 @@ def morph_mesh(cad, mesh, *, tolerance=None, progress=None, read_time=0.0):
             "by the displacement from the undeformed mesh. For a deformed mesh alone use "
             "meshcad reconstruct.")
     cells = {t: c for t, c in mesh.cells.items() if t in VOLUME_TYPES}
-    if not cells:
-        raise InputError(f"{where}: has no volume cells ({', '.join(VOLUME_TYPES)}); the "
-                         "morph interpolates the displacement inside the elements.")
-    field = DisplacementField(mesh.reference_points, cells, mesh.points - mesh.reference_points)
+    shell = not cells
+    if shell:  # a shell mesh: the field on its surface elements
+        cells = {t: c for t, c in mesh.cells.items() if t in SURFACE_TYPES}
+        if not cells:
+            raise InputError(f"{where}: has neither volume cells ({', '.join(VOLUME_TYPES)}) "
+                             f"nor shell cells ({', '.join(SURFACE_TYPES)}) to interpolate "
+                             "the displacement in.")
+        field = ShellField(mesh.reference_points, cells, mesh.points - mesh.reference_points)
+    else:
+        field = DisplacementField(mesh.reference_points, cells,
+                                  mesh.points - mesh.reference_points)
     shape, cad_faces, names = _read_cad(cad)
     timings = {"read": read_time + time.perf_counter() - t0}
     progress(0.1, "match")
@@ -667,8 +676,8 @@ def morph_mesh(cad, mesh, *, tolerance=None, progress=None, read_time=0.0):
         deviations[i] = {"max_dist": float(d.max()), "mrms": float(np.sqrt(np.mean(d * d))),
                          "nodes": int(len(sel))}
     surface_dev = TriangleMesh(moved, bnd.triangles).closest(mp)[0]
-    volume = shape_volume(morphed.shape)
-    mesh_vol = _closed_volume(moved, bnd.triangles)
+    volume = None if shell else shape_volume(morphed.shape)
+    mesh_vol = None if shell else _closed_volume(moved, bnd.triangles)
     timings["check"] = time.perf_counter() - t3
     progress(1.0, "done")
     return Morph(cad=os.fspath(cad), mesh=mesh, morphed=morphed, tolerance=tol,

@@ -394,3 +394,120 @@ def recovered_gradients(points, values, cells):
             coef = np.linalg.solve(ata, at @ rhs[sel])
             grads[nodes[sel]] = np.transpose(coef[:, 1:4, :], (0, 2, 1)) / scale[sel][:, None, None]
     return grads
+
+
+class ShellField:
+    """``u(X)`` of a nodal field over a shell (surface) mesh: each point takes the
+    closest point of the mesh's triangles and the shape functions there, linear on a
+    tri3 (recovered, as on linear volume elements: nodal gradients from a quadratic fit
+    in each node's tangent plane over two rings), quadratic on a tri6 (tri7: its tri6
+    part), with the natural coordinates those of the corner triangle. Quads are split into two triangles and interpolated linearly
+    on each half (their corners; quad8/9 mid-side nodes unused), a documented
+    approximation: O(h^2) off the nodes, as the bilinear field itself.
+
+    Parameters
+    ----------
+    points : (n, 3) float
+    cells : dict[str, (c, k) int]
+        Surface cells by meshio type.
+    values : (n, d) float
+    """
+
+    def __init__(self, points, cells, values, *, recover=True):
+        from .topology.geometry import TriangleMesh
+
+        self.points = np.asarray(points, float)
+        self.values = np.asarray(values, float)
+        if self.values.ndim == 1:
+            self.values = self.values[:, None]
+        tris, six = [], []
+        for name, conn in cells.items():
+            conn = np.asarray(conn, np.int64)
+            if not len(conn):
+                continue
+            if name in ("triangle6", "triangle7"):
+                tris.append(conn[:, :3])
+                six.append(conn[:, :6])
+            elif name == "triangle":
+                tris.append(conn)
+                six.append(np.full((len(conn), 6), -1))
+            elif name in ("quad", "quad8", "quad9"):
+                q = conn[:, :4]
+                halves = np.concatenate([q[:, [0, 1, 2]], q[:, [0, 2, 3]]])
+                tris.append(halves)
+                six.append(np.full((len(halves), 6), -1))
+        if not tris:
+            raise MeshTopologyError(f"no surface cells to interpolate on (cell types "
+                                    f"{', '.join(cells) or 'none'}).")
+        self._tris = np.concatenate(tris)
+        self._six = np.concatenate(six)
+        self._mesh = TriangleMesh(self.points, self._tris)
+        # Linear triangles take the recovered field, as linear volume elements do.
+        lin = self._six[:, 0] < 0
+        self._gradients = (surface_gradients(self.points, self.values, self._tris[lin])
+                           if recover and lin.any() else None)
+
+    def __call__(self, x):
+        """The field at points ``x`` (m, 3) -> (m, d): at each point's closest point on
+        the shell."""
+        x = np.atleast_2d(np.asarray(x, float))
+        _, y, tri, bary = self._mesh.closest(x)
+        corners = self._tris[tri]
+        vals = self.values[corners]
+        if self._gradients is not None:
+            # u* = sum_i N_i (U_i + G_i (Y - X_i) / 2) at the closest point Y.
+            d = y[:, None, :] - self.points[corners]
+            vals = vals + 0.5 * np.einsum("mkdj,mkj->mkd", self._gradients[corners], d)
+        res = np.einsum("mk,mkd->md", bary, vals)
+        quad = self._six[tri, 0] >= 0
+        if quad.any():
+            l0, l1, l2 = bary[quad].T
+            n = np.column_stack([l0 * (2 * l0 - 1), l1 * (2 * l1 - 1), l2 * (2 * l2 - 1),
+                                 4 * l0 * l1, 4 * l1 * l2, 4 * l2 * l0])
+            res[quad] = np.einsum("mk,mkd->md", n, self.values[self._six[tri[quad]]])
+        return res
+
+    def distance_outside(self, x):
+        """Distance from each point to the shell."""
+        return self._mesh.closest(np.atleast_2d(np.asarray(x, float)))[0]
+
+
+def surface_gradients(points, values, triangles):
+    """Each node's tangential field gradient on a triangulated surface, (n, d, 3): a
+    least-squares quadratic in the node's tangent plane (the normal: its two rings'
+    direction of least spread) over the nodes within two triangle steps."""
+    n, dims = len(points), values.shape[1]
+    grads = np.zeros((n, dims, 3))
+    ring = _rings(n, [triangles])
+    used = np.flatnonzero(np.diff(ring.indptr) > 0)
+    for start in range(0, len(used), BATCH):  # batches of nodes, each fully vectorised
+        nodes = used[start:start + BATCH]
+        sub = ring[nodes]
+        counts = np.diff(sub.indptr)
+        width = int(counts.max())
+        slot = np.arange(len(sub.indices)) - np.repeat(sub.indptr[:-1], counts)
+        nb = np.repeat(nodes[:, None], width, axis=1)
+        nb[np.repeat(np.arange(len(nodes)), counts), slot] = sub.indices
+        d = points[nb] - points[nodes][:, None, :]
+        scale = np.sqrt((d * d).sum(-1).max(1))
+        scale[scale == 0] = 1.0
+        e = d / scale[:, None, None]
+        # Tangent frame: the two leading directions of the neighbours' spread.
+        _, _, vt = np.linalg.svd(e, full_matrices=False)
+        t1, t2 = vt[:, 0], vt[:, 1]
+        a1 = np.einsum("nkj,nj->nk", e, t1)
+        a2 = np.einsum("nkj,nj->nk", e, t2)
+        basis = np.stack([np.ones_like(a1), a1, a2, a1 * a1, a2 * a2, a1 * a2], -1)
+        rhs = values[nb] - values[nodes][:, None, :]
+        for size, sel in ((6, counts >= 6), (3, (counts >= 3) & (counts < 6))):
+            if not sel.any():
+                continue
+            a = basis[sel][..., :size]
+            at = np.transpose(a, (0, 2, 1))
+            ata = at @ a
+            ata += 1e-12 * np.trace(ata, axis1=1, axis2=2)[:, None, None] * np.eye(size)
+            coef = np.linalg.solve(ata, at @ rhs[sel])  # (m, size, d)
+            g = (coef[:, 1, :, None] * t1[sel][:, None, :]
+                 + coef[:, 2, :, None] * t2[sel][:, None, :])
+            grads[nodes[sel]] = g / scale[sel][:, None, None]
+    return grads
