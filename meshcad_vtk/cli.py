@@ -144,6 +144,9 @@ def build_parser():
     m.add_argument("input", help="FE result with undeformed coordinates and a displacement "
                                  "field (any format reconstruct reads)")
     m.add_argument("-o", "--output", required=True, help="OUT.step/.stp: the morphed CAD")
+    m.add_argument("--vtk", help="also write the morphed faces for ParaView (point arrays "
+                                 "'deviation', to the deformed FE boundary, and 'face_id'): "
+                                 ".vtm (one block per face), .vtu or .vtk")
     m.add_argument("--report", help="JSON report")
     m.add_argument("--units", choices=["mm", "m", "in"],
                    help="unit declared in the STEP file (default mm)")
@@ -288,7 +291,6 @@ def _check_units(args, diagonal):
 def _run_morph(args, progress):
     from .pipeline import morph
 
-    args.vtk = None
     ext = _check_outputs(args)
     if ext not in (".step", ".stp"):
         raise InputError(f"{args.output}: a morph writes .step or .stp.")
@@ -304,11 +306,25 @@ def _run_morph(args, progress):
     res.write_step(args.output, schema=args.schema, units=args.units or "mm")
     if args.report:
         res.write_report(args.report)
+    if args.vtk:
+        import numpy as np
+
+        from .io.write import write_multiblock, write_surface
+
+        blocks = [b[:4] for b in res.face_blocks()]
+        if args.vtk.lower().endswith(".vtm"):
+            write_multiblock(args.vtk, blocks)
+        else:
+            base = np.cumsum([0] + [len(b[1]) for b in blocks])
+            write_surface(args.vtk, np.concatenate([b[1] for b in blocks]),
+                          np.concatenate([b[2] + o for b, o in zip(blocks, base)]),
+                          point_data={k: np.concatenate([b[3][k] for b in blocks])
+                                      for k in ("deviation", "face_id")})
     progress(1.0, "done")
     return res
 
 
-def _morph_summary(res, out):
+def _morph_summary(res, out, extra=()):
     rep = res.report()
     m = rep["model"]
     lines = [f"{rep['cad']} moved by {rep['input']} ({rep['displacement']}): {m['faces']} "
@@ -332,6 +348,7 @@ def _morph_summary(res, out):
     lines.append(f"B-rep: valid={m['valid']} faces={m['faces']} max edge tolerance="
                  f"{m['max_edge_tolerance']:.3g} {volume}")
     lines.append(f"wrote {out}")
+    lines += [f"wrote {p}" for p in extra if p]
     return "\n".join(lines)
 
 
@@ -399,7 +416,7 @@ def main(argv=None):
     for w in caught:
         print(f"meshcad: warning: {_one_line(w.message)}", file=sys.stderr)
     if args.command == "morph":
-        print(_morph_summary(rec, args.output))
+        print(_morph_summary(rec, args.output, (args.report, args.vtk)))
         return EXIT_OK if rec.valid and not rec.failed else EXIT_PARTIAL
     print(_summary(rec, args.output))
     # A model that fails a check (OCCT's or ours) is partial even with every face built.

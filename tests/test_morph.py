@@ -456,3 +456,23 @@ def test_a_shell_mesh_morphs_its_open_face(tmp_path, capsys):
     plain = ShellField(m.points, dict(tris), exact(m.points), recover=False)
     field_err = np.linalg.norm(plain(p0) - exact(p0), axis=1).max()
     assert gap.max() < field_err / 5, (gap.max(), field_err)
+
+
+def test_the_morphed_faces_can_be_written_for_paraview(case, capsys):
+    """--vtk OUT.vtm: one block per CAD face with 'deviation' (to the deformed FE
+    boundary: the facets' chordal error, under the hole's sagitta) and 'face_id'; every
+    written path is printed."""
+    out, vtm, rep = case["dir"] / "v.step", case["dir"] / "v.vtm", case["dir"] / "v.json"
+    code, stdout, err = run_cli(["morph", case["cad"], case["tet10"], "-o", out, "--vtk", vtm,
+                                 "--report", rep], capsys)
+    assert code == 0, err
+    for p in (out, vtm, rep):
+        assert f"wrote {p}" in stdout
+    blocks = sorted((case["dir"] / "v").glob("face_*.vtu"))
+    assert len(blocks) == 7
+    for b in blocks:
+        m = meshio.read(b)
+        dev = m.point_data["deviation"]
+        assert len(dev) == len(m.points) > 0
+        assert 0.0 <= dev.max() < 6.0 * (1 - np.cos(np.pi / 7))
+        assert len(np.unique(m.point_data["face_id"])) == 1

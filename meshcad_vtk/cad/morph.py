@@ -486,6 +486,22 @@ class Morph:
         self.units = units
         return self.step
 
+    def face_blocks(self):
+        """Per CAD face: (name ``face_<id>``, points, triangles, point arrays
+        ``deviation`` (to the deformed FE boundary) and ``face_id``, MorphedFace), the
+        morphed face's triangles."""
+        mp, mt, mo, dev = self.tessellation
+        out = []
+        for rec in self.morphed.faces:
+            tris = mt[mo == rec.index]
+            used = np.unique(tris)
+            remap = np.full(len(mp), -1, dtype=np.int64)
+            remap[used] = np.arange(len(used))
+            out.append((f"face_{rec.index + 1}", mp[used], remap[tris],
+                        {"deviation": dev[used],
+                         "face_id": np.full(len(used), rec.index + 1, dtype=np.int64)}, rec))
+        return out
+
     def write_report(self, path):
         from .._files import atomic_write_text, json_default
 

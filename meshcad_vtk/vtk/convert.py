@@ -980,23 +980,14 @@ def morph_blocks(res, brep_text):
     multiblock's field data: ``model`` (the morph's report, JSON), the shape
     (:data:`MORPH_SHAPE`) and the face names (:data:`MORPH_NAMES`).
     """
-    mp, mt, mo, dev = res.tessellation
     report = res.report()
     blocks = []
-    for rec, rep in zip(res.morphed.faces, report["faces"]):
-        i = rec.index
-        tris = mt[mo == i]
-        used = np.unique(tris)
-        remap = np.full(len(mp), -1, dtype=np.int64)
-        remap[used] = np.arange(len(used))
+    for (name, pts, tris, arrays, rec), rep in zip(res.face_blocks(), report["faces"]):
         fields = {"name": rec.name or "", "status": rec.status, "reason": rec.reason or "",
                   "kind": rec.kind, "sample_deviation": float(rec.sample_deviation),
                   "max_dist": float("nan") if rep["max_dist"] is None else rep["max_dist"],
                   "mrms": float("nan") if rep["mrms"] is None else rep["mrms"]}
-        block = polydata(mp[used], remap[tris], field_data=fields,
-                         point_data={"deviation": dev[used],
-                                     "face_id": np.full(len(used), i + 1, dtype=np.int64)})
-        blocks.append((f"face_{i + 1}", block))
+        blocks.append((name, polydata(pts, tris, field_data=fields, point_data=arrays)))
     mb = multiblock(blocks)
     fd = mb.GetFieldData()
     set_field(fd, "model", json.dumps(report, default=json_default))
