@@ -580,10 +580,6 @@ def morph_mesh(cad, mesh, *, tolerance=None, progress=None, read_time=0.0):
             raise InputError(f"{where}: has neither volume cells ({', '.join(VOLUME_TYPES)}) "
                              f"nor shell cells ({', '.join(SURFACE_TYPES)}) to interpolate "
                              "the displacement in.")
-        field = ShellField(mesh.reference_points, cells, mesh.points - mesh.reference_points)
-    else:
-        field = DisplacementField(mesh.reference_points, cells,
-                                  mesh.points - mesh.reference_points)
     shape, cad_faces, names = _read_cad(cad)
     timings = {"read": read_time + time.perf_counter() - t0}
     progress(0.1, "match")
@@ -661,11 +657,19 @@ def morph_mesh(cad, mesh, *, tolerance=None, progress=None, read_time=0.0):
     for k in frozen:
         warnings.warn(f"{cad}: no mesh covers body {k + 1} of {n_bodies}; it is copied "
                       "unchanged.", MeshcadWarning, stacklevel=2)
-    if n_bodies > 1:
-        field = _body_fields(mesh.reference_points, cells, mesh.points - mesh.reference_points,
-                             bnd.node_index, body_of_face[owner[tri]], n_bodies, frozen)
     node_face = owner[tri]
     timings["match"] = time.perf_counter() - t1
+    t_field = time.perf_counter()
+    # The field, once the mesh is known to be this CAD's: per body where there are several.
+    values = mesh.points - mesh.reference_points
+    if shell:
+        field = ShellField(mesh.reference_points, cells, values)
+    elif n_bodies > 1:
+        field = _body_fields(mesh.reference_points, cells, values, bnd.node_index,
+                             body_of_face[owner[tri]], n_bodies, frozen)
+    else:
+        field = DisplacementField(mesh.reference_points, cells, values)
+    timings["field"] = time.perf_counter() - t_field
     progress(0.2, "morph")
 
     t2 = time.perf_counter()
