@@ -177,19 +177,24 @@ def test_the_recovered_field_converges_an_order_faster_on_a_smooth_non_polynomia
     assert errs[12, True] * 4 < errs[12, False], errs
 
 
-def test_a_shell_field_interpolates_on_its_triangles():
-    """A flat shell (tri3 and tri6 on the same grid): a linear field is exact on tri3, a
-    quadratic one on tri6, at points just off the shell (a curved CAD face off its
-    facets) as on it; quads interpolate linearly on their halves, exact for linear."""
-    from meshcad_vtk.core.field import ShellField
-
+def _flat_shell():
+    """A 30 x 30 flat shell in z = 0, 6 x 6 quads and the same split in triangles."""
     g = np.linspace(0.0, 30.0, 7)
     xx, yy = np.meshgrid(g, g, indexing="ij")
     pts = np.column_stack([xx.ravel(), yy.ravel(), np.zeros(xx.size)])
     idx = np.arange(xx.size).reshape(xx.shape)
     quads = np.column_stack([idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(),
                              idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()])
-    tris = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+    return pts, quads, np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+
+
+def test_a_shell_field_interpolates_on_its_triangles():
+    """A flat shell (tri3 and tri6 on the same grid): a linear field is exact on tri3, a
+    quadratic one on tri6, at points just off the shell (a curved CAD face off its
+    facets) as on it; quads interpolate linearly on their halves, exact for linear."""
+    from meshcad_vtk.core.field import ShellField
+
+    pts, quads, tris = _flat_shell()
     x = np.column_stack([np.random.default_rng(5).random((300, 2)) * 30.0, np.full(300, 0.05)])
     lin = ShellField(pts, {"triangle": tris}, _linear(pts))
     np.testing.assert_allclose(lin(x), _linear(x * [1, 1, 0]), atol=1e-9)
@@ -204,13 +209,7 @@ def test_a_shell_field_interpolates_on_its_triangles():
 def test_the_recovered_shell_field_is_exact_for_a_quadratic_on_a_flat_shell():
     from meshcad_vtk.core.field import ShellField
 
-    g = np.linspace(0.0, 30.0, 7)
-    xx, yy = np.meshgrid(g, g, indexing="ij")
-    pts = np.column_stack([xx.ravel(), yy.ravel(), np.zeros(xx.size)])
-    idx = np.arange(xx.size).reshape(xx.shape)
-    quads = np.column_stack([idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(),
-                             idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()])
-    tris = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+    pts, quads, tris = _flat_shell()
     x = np.column_stack([np.random.default_rng(6).random((300, 2)) * 30.0, np.zeros(300)])
     rec = ShellField(pts, {"triangle": tris}, _quadratic(pts))
     plain = ShellField(pts, {"triangle": tris}, _quadratic(pts), recover=False)

@@ -360,40 +360,50 @@ def _rings(n, cells, rings=2):
     return out
 
 
+def _patches(points, values, cells):
+    """Per batch of nodes (:data:`BATCH`, each batch vectorised): the nodes, their
+    neighbour counts, the neighbours' offsets within two element steps scaled by the
+    patch size (padding: the node itself, offset 0), the scales, and the value
+    differences: the data of each node's gradient fit."""
+    ring = _rings(len(points), cells)
+    used = np.flatnonzero(np.diff(ring.indptr) > 0)
+    for start in range(0, len(used), BATCH):
+        nodes = used[start:start + BATCH]
+        sub = ring[nodes]
+        counts = np.diff(sub.indptr)
+        slot = np.arange(len(sub.indices)) - np.repeat(sub.indptr[:-1], counts)
+        nb = np.repeat(nodes[:, None], int(counts.max()), axis=1)
+        nb[np.repeat(np.arange(len(nodes)), counts), slot] = sub.indices
+        d = points[nb] - points[nodes][:, None, :]
+        scale = np.sqrt((d * d).sum(-1).max(1))
+        scale[scale == 0] = 1.0
+        yield nodes, counts, d / scale[:, None, None], scale, values[nb] - values[nodes][:, None, :]
+
+
+def _least_squares(basis, rhs):
+    """Batched least squares (m, k, size) x (m, size, d) = (m, k, d), by the normal
+    equations with a round-off ridge (batched matmul: BLAS, not einsum)."""
+    at = np.transpose(basis, (0, 2, 1))
+    ata = at @ basis
+    ata += 1e-12 * np.trace(ata, axis1=1, axis2=2)[:, None, None] * np.eye(basis.shape[2])
+    return np.linalg.solve(ata, at @ rhs)
+
+
 def recovered_gradients(points, values, cells):
     """Each node's field gradient, (n, d, 3), from a least-squares quadratic (a linear
     fit where the node has fewer than :data:`QUADRATIC` neighbours, none below
     :data:`LINEAR_FIT`) over the nodes within two element steps: exact where the field
     is quadratic."""
-    n, dims = len(points), values.shape[1]
-    grads = np.zeros((n, dims, 3))
-    ring = _rings(n, cells)
-    used = np.flatnonzero(np.diff(ring.indptr) > 0)
-    for start in range(0, len(used), BATCH):  # batches of nodes, each fully vectorised
-        nodes = used[start:start + BATCH]
-        sub = ring[nodes]
-        counts = np.diff(sub.indptr)
-        width = int(counts.max())
-        slot = np.arange(len(sub.indices)) - np.repeat(sub.indptr[:-1], counts)
-        nb = np.repeat(nodes[:, None], width, axis=1)  # padding: the node itself (d = 0)
-        nb[np.repeat(np.arange(len(nodes)), counts), slot] = sub.indices
-        d = points[nb] - points[nodes][:, None, :]
-        scale = np.sqrt((d * d).sum(-1).max(1))
-        scale[scale == 0] = 1.0
-        e = d / scale[:, None, None]
+    grads = np.zeros((len(points), values.shape[1], 3))
+    for nodes, counts, e, scale, rhs in _patches(points, values, cells):
         x, y, z = e[..., 0], e[..., 1], e[..., 2]
         basis = np.stack([np.ones_like(x), x, y, z, x * x, y * y, z * z, x * y, y * z, z * x], -1)
-        rhs = values[nb] - values[nodes][:, None, :]
         for size, sel in ((10, counts >= QUADRATIC), (4, (counts >= LINEAR_FIT) & (counts < QUADRATIC))):
-            if not sel.any():
-                continue
-            a = basis[sel][..., :size]
-            at = np.transpose(a, (0, 2, 1))
-            ata = at @ a  # batched matmul (BLAS), not einsum
-            ata += 1e-12 * np.trace(ata, axis1=1, axis2=2)[:, None, None] * np.eye(size)
-            coef = np.linalg.solve(ata, at @ rhs[sel])
-            grads[nodes[sel]] = np.transpose(coef[:, 1:4, :], (0, 2, 1)) / scale[sel][:, None, None]
+            if sel.any():
+                coef = _least_squares(basis[sel][..., :size], rhs[sel])
+                grads[nodes[sel]] = np.transpose(coef[:, 1:4, :], (0, 2, 1)) / scale[sel][:, None, None]
     return grads
+
 
 
 class ShellField:
@@ -476,38 +486,18 @@ def surface_gradients(points, values, triangles):
     """Each node's tangential field gradient on a triangulated surface, (n, d, 3): a
     least-squares quadratic in the node's tangent plane (the normal: its two rings'
     direction of least spread) over the nodes within two triangle steps."""
-    n, dims = len(points), values.shape[1]
-    grads = np.zeros((n, dims, 3))
-    ring = _rings(n, [triangles])
-    used = np.flatnonzero(np.diff(ring.indptr) > 0)
-    for start in range(0, len(used), BATCH):  # batches of nodes, each fully vectorised
-        nodes = used[start:start + BATCH]
-        sub = ring[nodes]
-        counts = np.diff(sub.indptr)
-        width = int(counts.max())
-        slot = np.arange(len(sub.indices)) - np.repeat(sub.indptr[:-1], counts)
-        nb = np.repeat(nodes[:, None], width, axis=1)
-        nb[np.repeat(np.arange(len(nodes)), counts), slot] = sub.indices
-        d = points[nb] - points[nodes][:, None, :]
-        scale = np.sqrt((d * d).sum(-1).max(1))
-        scale[scale == 0] = 1.0
-        e = d / scale[:, None, None]
+    grads = np.zeros((len(points), values.shape[1], 3))
+    for nodes, counts, e, scale, rhs in _patches(points, values, [triangles]):
         # Tangent frame: the two leading directions of the neighbours' spread.
         _, _, vt = np.linalg.svd(e, full_matrices=False)
         t1, t2 = vt[:, 0], vt[:, 1]
         a1 = np.einsum("nkj,nj->nk", e, t1)
         a2 = np.einsum("nkj,nj->nk", e, t2)
         basis = np.stack([np.ones_like(a1), a1, a2, a1 * a1, a2 * a2, a1 * a2], -1)
-        rhs = values[nb] - values[nodes][:, None, :]
         for size, sel in ((6, counts >= 6), (3, (counts >= 3) & (counts < 6))):
-            if not sel.any():
-                continue
-            a = basis[sel][..., :size]
-            at = np.transpose(a, (0, 2, 1))
-            ata = at @ a
-            ata += 1e-12 * np.trace(ata, axis1=1, axis2=2)[:, None, None] * np.eye(size)
-            coef = np.linalg.solve(ata, at @ rhs[sel])  # (m, size, d)
-            g = (coef[:, 1, :, None] * t1[sel][:, None, :]
-                 + coef[:, 2, :, None] * t2[sel][:, None, :])
-            grads[nodes[sel]] = g / scale[sel][:, None, None]
+            if sel.any():
+                coef = _least_squares(basis[sel][..., :size], rhs[sel])  # (m, size, d)
+                g = (coef[:, 1, :, None] * t1[sel][:, None, :]
+                     + coef[:, 2, :, None] * t2[sel][:, None, :])
+                grads[nodes[sel]] = g / scale[sel][:, None, None]
     return grads
