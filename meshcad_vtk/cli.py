@@ -98,7 +98,8 @@ def add_options(parser):
             kw["metavar"] = "NAME"
         else:
             kw["type"] = _parse(opt)
-            kw["metavar"] = {"degrees": "DEG", "length": "T"}.get(opt.unit, "N")
+            kw["metavar"] = {"degrees": "DEG", "length": "T"}.get(
+                opt.unit, "N" if opt.kind in ("int", "level") else "X")
         target.add_argument(opt.flag, **kw)
 
 
@@ -115,17 +116,38 @@ class _Parser(argparse.ArgumentParser):
                               "--help)\n")
 
 
+#: The formats ``reconstruct`` reads (as io.reader.SUPPORTED_EXTENSIONS; a test holds them
+#: equal, so that --help needs no import of the readers).
+INPUT_HELP = ("FE result: Abaqus/CalculiX .inp, CalculiX .frd, gmsh .msh, MED .med/.rmed, "
+              "Exodus II .exo/.e/.ex2/.exii/.g, XDMF .xdmf/.xmf (with its .h5), VTK .vtu/.vtk")
+
+DESCRIPTION = ("meshcad: a deformed FE mesh back into CAD. reconstruct fits B-spline faces "
+               "to the mesh, trims and sews them, and writes STEP; morph moves the "
+               "original CAD's own faces by the FE displacement.")
+EPILOG = ("Exit codes: 0 done; 2 bad input or options (one line on stderr, nothing "
+          "written); 3 partial (some faces failed, or the model fails a check: what was "
+          "built is written, and the report says why); 130 interrupted. "
+          "'meshcad COMMAND --help' for each command's options.")
+
+
 def build_parser():
-    p = _Parser(prog="meshcad", description=__doc__.splitlines()[0])
+    p = _Parser(prog="meshcad", description=DESCRIPTION, epilog=EPILOG)
     p.add_argument("--version", action="version", version=f"meshcad {__version__}")
-    sub = p.add_subparsers(dest="command")
-    r = sub.add_parser("reconstruct", help="fit B-spline faces to an FE result")
-    r.add_argument("input", help="FE result: .vtu .vtk .msh .inp .med .xdmf .frd")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", help="one of:")
+    r = sub.add_parser("reconstruct", help="fit B-spline faces to an FE result",
+                       description="Fit B-spline faces to an FE result (its boundary, "
+                       "deformed by its displacement), trim and sew them into a B-rep, and "
+                       "write STEP.", epilog=EPILOG)
+    r.add_argument("input", help=INPUT_HELP)
     r.add_argument("-o", "--output", required=True,
                    help="OUT.step/.stp: the B-rep solid; OUT.vtu/.vtk: only the sampled fitted "
-                        "faces (point arrays 'deviation' and 'face_id')")
+                        "faces (point arrays 'fit_deviation', 'chordal_deviation' and "
+                        "'face_id')")
     r.add_argument("--vtk", help="also write the sampled fitted faces for ParaView: .vtm "
-                                 "(one block per face), .vtu or .vtk")
+                                 "(one block per face), .vtu or .vtk; point arrays "
+                                 "'fit_deviation' (the FE nodes' distance to the surface, "
+                                 "the fit's error), 'chordal_deviation' (with the mesh's "
+                                 "own chordal error) and 'face_id'")
     r.add_argument("--report", help="JSON report (schema in the README)")
     r.add_argument("--units", choices=["mm", "m", "in"],
                    help="unit of the coordinates, declared in the STEP file (default: the "
@@ -138,7 +160,10 @@ def build_parser():
     r.add_argument("--scale", type=float, default=1.0, help="displacement scale (default 1)")
     r.add_argument("--step", type=int, help="time step, 0-based; default the last")
     add_options(r)
-    m = sub.add_parser("morph", help="move the original CAD's faces by the FE displacement")
+    m = sub.add_parser("morph", help="move the original CAD's faces by the FE displacement",
+                       description="Move the original CAD's own faces by the FE "
+                       "displacement: the CAD's topology, names and surface types, deformed; "
+                       "written as STEP.", epilog=EPILOG)
     m.add_argument("cad", help="the CAD the mesh was made from: STEP (.step/.stp), IGES "
                    "(.igs/.iges) or OCCT BREP (.brep)")
     m.add_argument("input", help="FE result with undeformed coordinates and a displacement "
@@ -190,7 +215,7 @@ def _paraview_setup(args):
     return EXIT_OK
 
 
-def _summary(rec, out):
+def _summary(rec, out, extra=()):
     rep = rec.report()
     m = rep["model"]
     lines = [f"{rep['input']}: {m['faces']} faces, {m['faces_ok']} fitted, "
@@ -210,6 +235,7 @@ def _summary(rec, out):
                      f"faces={m['faces']} max edge tolerance={m['max_edge_tolerance']:.3g} "
                      f"volume={m['volume'] if m['volume'] is None else format(m['volume'], '.7g')}")
     lines.append(f"wrote {out}")
+    lines += [f"wrote {p}" for p in extra if p]
     return "\n".join(lines)
 
 
@@ -418,7 +444,7 @@ def main(argv=None):
     if args.command == "morph":
         print(_morph_summary(rec, args.output, (args.report, args.vtk)))
         return EXIT_OK if rec.valid and not rec.failed else EXIT_PARTIAL
-    print(_summary(rec, args.output))
+    print(_summary(rec, args.output, (args.report, args.vtk)))
     # A model that fails a check (OCCT's or ours) is partial even with every face built.
     invalid = rec.brep is not None and not rec.brep.valid
     return EXIT_PARTIAL if rec.failed or invalid else EXIT_OK

@@ -10,10 +10,13 @@ each proxy subclasses one filter, declares its panel through the decorators of
 strings that stand for "let meshcad choose" (``(auto)``) are passed on as ``""``.
 
 Proxies (the ``paraview.simple`` names): ``MeshcadFEReader`` (File > Open: .inp .med .msh
-.frd .exo/.e .xdmf), and under Filters > meshcad ``MeshcadBoundaryFaces``,
-``MeshcadWaltonRefine``, ``MeshcadFitFaces``, ``MeshcadMorphCAD``; File > Save Data
-offers ``STEP (meshcad)`` (.step, .stp) for the fitted or morphed faces.
+.frd .exo/.e .xdmf), and under Filters > meshcad ``MeshcadReconstruct`` (the whole job),
+the stages one by one (``MeshcadBoundaryFaces``, ``MeshcadWaltonRefine``,
+``MeshcadFitFaces``) and ``MeshcadMorphCAD``; File > Save Data offers ``STEP (meshcad)``
+(.step, .stp) for the fitted or morphed faces.
 """
+
+import re
 
 from paraview.util.vtkAlgorithm import smdomain, smhint, smproperty, smproxy
 
@@ -79,6 +82,53 @@ def _help(name):
     return _doc(text)
 
 
+def _undecorated(obj):
+    """The class under the decorators of paraview.util.vtkAlgorithm (each wraps it)."""
+    while hasattr(obj, "_pv_original_func"):
+        obj = obj._pv_original_func
+    return obj
+
+
+def _panel(*groups):
+    """Lays a proxy's panel out in workflow order, in ``groups`` of (label or None,
+    property names), every decorated property named once.
+
+    ParaView (5.11, and its master today) sorts a Python proxy's properties by method
+    name (paraview/detail/pythonalgorithm.py), which put Control Points before Degree
+    and Tolerance. Each property's method is filed under a key that sorts by its place,
+    its setter kept under its own name for the property's command; a labelled group
+    becomes a PropertyGroup (a titled section). Put it directly under ``smproxy``."""
+    def wrap(obj):
+        cls = _undecorated(obj)
+        props = {}  # property name -> (method name, method)
+        for method, fn in list(cls.__dict__.items()):
+            xmls = getattr(_undecorated(fn), "_pvsm_property_xmls", None)
+            if xmls:
+                props[re.search(r'name="([^"]+)"', xmls[0]).group(1)] = (method, fn)
+        order = [name for _, names in groups for name in names]
+        if sorted(order) != sorted(props):
+            raise RuntimeError(f"{cls.__name__}: the panel must place each of "
+                               f"{sorted(props)} once, got {order}.")
+        for i, name in enumerate(order):
+            method, fn = props[name]
+            setattr(cls, f"_{i:02d}_{method}", fn)
+            # The command's name, undecorated (no second property).
+            setattr(cls, method, lambda self, *args, _fn=fn: _fn(self, *args))
+        # The groups after the properties (ParaView skips a member not yet defined): a
+        # callable that sorts last, carrying their XML.
+        xml = "".join(f'<PropertyGroup label="{_escape(label)}">'
+                      + "".join(f'<Property name="{n}"/>' for n in names) + "</PropertyGroup>"
+                      for label, names in groups if label)
+        if xml:
+            def groups_xml():
+                """The panel's sections (no property)."""
+
+            groups_xml._pvsm_property_xmls = [xml]
+            setattr(cls, f"_{len(order):02d}_groups", groups_xml)
+        return obj
+    return wrap
+
+
 def _input_displacement(doc):
     """The Displacement property of a filter that takes an FE dataset: the input's
     3-component point arrays, (auto) first; and its Scale."""
@@ -90,6 +140,14 @@ def _input_displacement(doc):
                           f'</RequiredProperties></ArrayListDomain>')(fn)
         return smproperty.stringvector(name="Displacement", default_values=AUTO)(fn)
     return wrap
+
+
+#: Boundary Faces' and Reconstruct's Displacement help.
+_BOUNDARY_DISPLACEMENT = (
+    "Displacement field of the input (a 3-component point array) to add to the points, "
+    "times Scale, for results opened with ParaView's own readers. (auto): a field named "
+    "U, DISP, displacement, ... when the input has one, unless the input is already "
+    "deformed (the meshcad reader's output is).")
 
 
 def _scale_property(fn):
@@ -126,8 +184,81 @@ def _default(name):
     return o.default
 
 
+#: The panel's sections, in workflow order: an option's ``stage`` -> its group's label.
+STAGES = {"faces": "Faces", "points": "Points", "surface": "Surface (0 = automatic)",
+          "output": "Output (0 = automatic)"}
+
+
+def _option_property(cls, name):
+    """The panel property of option ``name`` on proxy class ``cls``: its kind's widget
+    and domain, the library's default, help and range, behind the gear where the option
+    is ``advanced``; the setter forwards to the filter's own."""
+    o = _OPT[name]
+    method = f"Set{o.vtk_name}"
+
+    def setter(self, value):
+        if o.kind == "bool":
+            value = bool(value)
+        elif o.kind == "name":
+            value = _auto(_text(value))
+        return getattr(super(cls, self), method)(value)
+
+    setter.__name__ = method
+    visibility = {"panel_visibility": "advanced"} if o.advanced else {}
+    if o.kind == "name":
+        fn = _doc(f"{o.help} {AUTO}: {o.auto}.")(setter)
+        fn = smdomain.xml(f'<ArrayListDomain name="array_list" attribute_type="Scalars" '
+                          f'input_domain_name="cell_arrays" none_string="{AUTO}">'
+                          f'<RequiredProperties><Property name="Input" function="Input"/>'
+                          f'</RequiredProperties></ArrayListDomain>')(fn)
+        return smproperty.stringvector(name=o.vtk_name, default_values=AUTO, **visibility)(fn)
+    fn = _help(name)(setter)
+    if o.kind == "choice":
+        fn = _choices(name)(fn)
+        return smproperty.stringvector(name=o.vtk_name, default_values=_default(name),
+                                       **visibility)(fn)
+    if o.kind == "bool":
+        fn = smdomain.xml('<BooleanDomain name="bool"/>')(fn)
+        return smproperty.intvector(name=o.vtk_name, default_values=_default(name),
+                                    **visibility)(fn)
+    if o.kind in ("int", "level"):
+        fn = _int_range(name)(fn)
+        return smproperty.intvector(name=o.vtk_name, default_values=_default(name),
+                                    **visibility)(fn)
+    fn = _double_range(name)(fn)
+    return smproperty.doublevector(name=o.vtk_name, default_values=_default(name),
+                                   **visibility)(fn)
+
+
+def _options(*names):
+    """Class decorator: a panel property for each option in ``names`` (see
+    :func:`_option_property`). Put it under :func:`_panel`."""
+    def wrap(obj):
+        cls = _undecorated(obj)
+        for name in names:
+            fn = _option_property(cls, name)
+            setattr(cls, fn.__name__, fn)
+        return obj
+    return wrap
+
+
+def _staged(*names, first=(), last=()):
+    """:func:`_panel`'s groups for options ``names``: one section per stage, in workflow
+    order, the properties ``first`` before and ``last`` after them."""
+    groups = [(None, tuple(first))] if first else []
+    for stage, label in STAGES.items():
+        mine = tuple(_OPT[n].vtk_name for n in names if _OPT[n].stage == stage)
+        if mine:
+            groups.append((label, mine))
+    if last:
+        groups.append((None, tuple(last)))
+    return groups
+
+
 @smproxy.reader(name="MeshcadFEReader", label="Meshcad FE Reader",
-                extensions=FE_EXTENSIONS, file_description="FE result (meshcad)")
+                extensions=FE_EXTENSIONS, file_description="FE result (meshcad)",
+                support_reload=False)
+@_panel((None, ("FileName", "Displacement", "Scale", "PointFieldInfo", "TimestepValues")))
 @_proxy_doc("Reads an FE result and applies its displacement field.",
             "Abaqus .inp, Salome .med, gmsh .msh, CalculiX .frd (each DISP block a time "
             "step), Exodus II .exo/.e and .xdmf (time series): the deformed mesh as an "
@@ -167,7 +298,41 @@ class MeshcadFEReader(_filters.FEReader):
         return super().GetTimeSteps()
 
 
-@smproxy.filter(name="MeshcadBoundaryFaces", label="Meshcad Boundary Faces")
+_FACES = ("face_array", "feature_angle", "curvature_split")
+_POINTS = ("insertion", "level", "normals")
+_FIT = _POINTS + ("degree", "tolerance", "control_points", "smoothing", "samples", "jobs")
+
+
+@smproxy.filter(name="MeshcadReconstruct", label="Meshcad Reconstruct", support_reload=False)
+@_panel(*_staged(*_FACES, *_FIT, first=("Displacement", "Scale")))
+@_options(*_FACES, *_FIT)
+@smhint.xml(_CATEGORY)
+@_proxy_doc("The whole job: an FE result in, fitted B-spline faces out.",
+            "Input: the meshcad reader's output, or another reader's with its displacement "
+            "array. Output: one block per CAD face, named face_<id>, coloured by "
+            "fit_deviation (the FE nodes' distance to the surface: the fit's error; "
+            "chordal_deviation adds the mesh's own chordal error), with cell arrays "
+            "status, tolerance and fit_to_tolerance to threshold on. Save it as STEP "
+            "with File > Save Data. The same as Boundary Faces then Fit Faces.")
+@smproperty.input(name="Input", port_index=0)
+@smdomain.datatype(dataTypes=["vtkDataSet"], composite_data_supported=False)
+@smdomain.xml('<InputArrayDomain name="cell_arrays" attribute_type="cell" '
+              'number_of_components="1" optional="1"/>')
+@smdomain.xml('<InputArrayDomain name="vector_point_arrays" attribute_type="point" '
+              'number_of_components="3" optional="1"/>')
+class MeshcadReconstruct(_filters.Reconstruct):
+    @_input_displacement(_BOUNDARY_DISPLACEMENT)
+    def SetDisplacement(self, name):
+        return super().SetDisplacement(_auto(_text(name)))
+
+    @_scale_property
+    def SetScale(self, scale):
+        return super().SetScale(scale)
+
+
+@smproxy.filter(name="MeshcadBoundaryFaces", label="Meshcad Boundary Faces", support_reload=False)
+@_panel(*_staged(*_FACES, first=("Displacement", "Scale")))
+@_options(*_FACES)
 @smhint.xml(_CATEGORY)
 @_proxy_doc("Splits the boundary of a volume or shell mesh into CAD faces.",
             "Output: the boundary triangles with the cell array face_id. Faces come from "
@@ -180,11 +345,7 @@ class MeshcadFEReader(_filters.FEReader):
 @smdomain.xml('<InputArrayDomain name="vector_point_arrays" attribute_type="point" '
               'number_of_components="3" optional="1"/>')
 class MeshcadBoundaryFaces(_filters.BoundaryFaces):
-    @_input_displacement(
-        "Displacement field of the input (a 3-component point array) to add to the "
-        "points, times Scale, for results opened with ParaView's own readers. (auto): a "
-        "field named U, DISP, displacement, ... when the input has one, unless the input "
-        "is already deformed (the meshcad reader's output is).")
+    @_input_displacement(_BOUNDARY_DISPLACEMENT)
     def SetDisplacement(self, name):
         return super().SetDisplacement(_auto(_text(name)))
 
@@ -192,29 +353,10 @@ class MeshcadBoundaryFaces(_filters.BoundaryFaces):
     def SetScale(self, scale):
         return super().SetScale(scale)
 
-    @smproperty.stringvector(name="FaceArray", default_values=AUTO)
-    @smdomain.xml(f'<ArrayListDomain name="array_list" attribute_type="Scalars" '
-                  f'input_domain_name="cell_arrays" none_string="{AUTO}"><RequiredProperties>'
-                  f'<Property name="Input" function="Input"/></RequiredProperties>'
-                  f'</ArrayListDomain>')
-    @_doc(f"{_OPT['face_array'].help} {AUTO}: {_OPT['face_array'].auto}.")
-    def SetFaceArray(self, name):
-        return super().SetFaceArray(_auto(name))
 
-    @smproperty.doublevector(name="FeatureAngle", default_values=_default("feature_angle"))
-    @_double_range("feature_angle")
-    @_help("feature_angle")
-    def SetFeatureAngle(self, angle):
-        return super().SetFeatureAngle(angle)
-
-    @smproperty.intvector(name="CurvatureSplit", default_values=_default("curvature_split"))
-    @smdomain.xml('<BooleanDomain name="bool"/>')
-    @_help("curvature_split")
-    def SetCurvatureSplit(self, split):
-        return super().SetCurvatureSplit(bool(split))
-
-
-@smproxy.filter(name="MeshcadWaltonRefine", label="Meshcad Walton Refine")
+@smproxy.filter(name="MeshcadWaltonRefine", label="Meshcad Walton Refine", support_reload=False)
+@_panel(*_staged(*_POINTS))
+@_options(*_POINTS)
 @smhint.xml(_CATEGORY)
 @_proxy_doc("Inserts points on the triangles, on the surface the mesh describes.",
             "Output: the refined triangles, with the point array inserted (1 on added "
@@ -222,97 +364,27 @@ class MeshcadBoundaryFaces(_filters.BoundaryFaces):
 @smproperty.input(name="Input", port_index=0)
 @smdomain.datatype(dataTypes=["vtkPolyData"], composite_data_supported=False)
 class MeshcadWaltonRefine(_filters.WaltonRefine):
-    @smproperty.stringvector(name="Insertion", default_values=_default("insertion"))
-    @_choices("insertion")
-    @_help("insertion")
-    def SetInsertion(self, method):
-        return super().SetInsertion(method)
-
-    @smproperty.intvector(name="Level", default_values=_default("level"),
-                          panel_visibility="advanced")
-    @_int_range("level")
-    @_help("level")
-    def SetLevel(self, level):
-        return super().SetLevel(level)
-
-    @smproperty.stringvector(name="Normals", default_values=_default("normals"),
-                             panel_visibility="advanced")
-    @_choices("normals")
-    @_help("normals")
-    def SetNormals(self, normals):
-        return super().SetNormals(normals)
+    pass
 
 
-@smproxy.filter(name="MeshcadFitFaces", label="Meshcad Fit Faces")
+@smproxy.filter(name="MeshcadFitFaces", label="Meshcad Fit Faces", support_reload=False)
+@_panel(*_staged(*_FIT))
+@_options(*_FIT)
 @smhint.xml(_CATEGORY)
 @_proxy_doc("Fits a B-spline surface to every face (cell array face_id).",
-            "Output: one block per face, named face_<id>, sampled at the resolution, with "
-            "the point array deviation (distance to the face's mesh) and the B-spline "
-            "definition and fit status as field data. Save it as STEP with File > Save "
-            "Data.")
+            "Output: one block per face, named face_<id>, sampled at the resolution, "
+            "coloured by fit_deviation (the FE nodes' distance to the surface: the fit's "
+            "error; chordal_deviation adds the mesh's own chordal error), with cell "
+            "arrays status, tolerance and fit_to_tolerance, and the B-spline definition "
+            "and fit status as field data. Save it as STEP with File > Save Data.")
 @smproperty.input(name="Input", port_index=0)
 @smdomain.datatype(dataTypes=["vtkPolyData"], composite_data_supported=False)
 class MeshcadFitFaces(_filters.FitFaces):
-    @smproperty.stringvector(name="Insertion", default_values=_default("insertion"))
-    @_choices("insertion")
-    @_help("insertion")
-    def SetInsertion(self, method):
-        return super().SetInsertion(method)
-
-    @smproperty.intvector(name="Level", default_values=_default("level"),
-                          panel_visibility="advanced")
-    @_int_range("level")
-    @_help("level")
-    def SetLevel(self, level):
-        return super().SetLevel(level)
-
-    @smproperty.stringvector(name="Normals", default_values=_default("normals"),
-                             panel_visibility="advanced")
-    @_choices("normals")
-    @_help("normals")
-    def SetNormals(self, normals):
-        return super().SetNormals(normals)
-
-    @smproperty.intvector(name="Degree", default_values=_default("degree"))
-    @_int_range("degree")
-    @_help("degree")
-    def SetDegree(self, degree):
-        return super().SetDegree(degree)
-
-    @smproperty.doublevector(name="Tolerance", default_values=_default("tolerance"))
-    @_double_range("tolerance")
-    @_help("tolerance")
-    def SetTolerance(self, tolerance):
-        return super().SetTolerance(tolerance)
-
-    @smproperty.intvector(name="ControlPoints", default_values=_default("control_points"))
-    @_int_range("control_points")
-    @_help("control_points")
-    def SetControlPoints(self, count):
-        return super().SetControlPoints(count)
-
-    @smproperty.doublevector(name="Smoothing", default_values=_default("smoothing"),
-                             panel_visibility="advanced")
-    @_double_range("smoothing")
-    @_help("smoothing")
-    def SetSmoothing(self, weight):
-        return super().SetSmoothing(weight)
-
-    @smproperty.intvector(name="Samples", default_values=_default("samples"))
-    @_int_range("samples")
-    @_help("samples")
-    def SetSamples(self, samples):
-        return super().SetSamples(samples)
-
-    @smproperty.intvector(name="Jobs", default_values=_default("jobs"),
-                          panel_visibility="advanced")
-    @_int_range("jobs")
-    @_help("jobs")
-    def SetJobs(self, jobs):
-        return super().SetJobs(jobs)
+    pass
 
 
-@smproxy.filter(name="MeshcadMorphCAD", label="Meshcad Morph CAD")
+@smproxy.filter(name="MeshcadMorphCAD", label="Meshcad Morph CAD", support_reload=False)
+@_panel((None, ("CADFileName", "Displacement", "Scale", "Tolerance")))
 @smhint.xml(_CATEGORY)
 @_proxy_doc("Moves the original CAD's own faces by the FE displacement.",
             "Input: the FE result (the meshcad reader's output, or another reader's with "
@@ -354,7 +426,8 @@ class MeshcadMorphCAD(_filters.MorphCAD):
 
 @smproxy.writer(name="MeshcadSTEPWriter", label="Meshcad STEP Writer",
                 extensions=["step", "stp"], file_description="STEP (meshcad)",
-                supports_parallel=True)
+                supports_parallel=True, support_reload=False)
+@_panel((None, ("FileName", "Schema", "Units")))
 @_proxy_doc("Writes the fitted faces as a STEP B-rep (trimmed, sewn, solids where closed), "
             "or the morphed CAD as it is.")
 @smproperty.input(name="Input", port_index=0)

@@ -28,4 +28,4 @@ ci_dir="$(mktemp -d)"
 rm -rf "$ci_dir"
 echo "== tests, Debian /usr/bin/python3: $(/usr/bin/python3 -c 'import numpy, scipy; print("numpy", numpy.__version__, "scipy", scipy.__version__)')"
 # OCP (cad/) and gmsh are not in Debian's Python; their tests run in the venv above.
-/usr/bin/python3 -m pytest -q -p no:cacheprovider tests --ignore=tests/test_cad.py --ignore=tests/test_brep.py --ignore=tests/test_digests.py --ignore=tests/test_vtk_convert.py --ignore=tests/test_vtk_filters.py --ignore=tests/test_paraview.py --ignore=tests/test_corpus.py --ignore=tests/test_coarse_samples.py --ignore=tests/test_morph.py
+/usr/bin/python3 -m pytest -q -p no:cacheprovider tests --ignore=tests/test_cad.py --ignore=tests/test_brep.py --ignore=tests/test_digests.py --ignore=tests/test_vtk_convert.py --ignore=tests/test_vtk_filters.py --ignore=tests/test_paraview.py --ignore=tests/test_corpus.py --ignore=tests/test_coarse_samples.py --ignore=tests/test_morph.py --ignore=tests/test_readme.py --ignore=tests/test_packaging.py

@@ -298,3 +298,38 @@ def test_a_unit_the_file_declares_is_used_unless_told_otherwise(
     report = json.loads(rep.read_text())
     assert (report["units"], report["units_from"]) == (units, source)
     assert ("declares its coordinates in m" in err) == warned
+
+
+def test_the_console_names_every_written_file(box_vtu, tmp_path, capsys):
+    """-o, --report and --vtk each on a 'wrote' line; the per-face line leads with the
+    figure the status is judged on (the nodes'), the chordal one beside it."""
+    out, rep, vtm = tmp_path / "box.step", tmp_path / "r.json", tmp_path / "faces.vtm"
+    code, stdout, _ = run(["reconstruct", box_vtu, "-o", out, "--report", rep, "--vtk", vtm],
+                          capsys)
+    assert code == 0, stdout
+    wrote = [ln[len("wrote "):] for ln in stdout.splitlines() if ln.startswith("wrote ")]
+    assert wrote == [str(out), str(rep), str(vtm)]
+    assert all(os.path.exists(p) for p in wrote)
+    report = json.loads(rep.read_text())
+    lines = [ln for ln in stdout.splitlines() if ln.strip().startswith("face ")]
+    assert len(lines) == len(report["faces"])
+    for ln, f in zip(lines, report["faces"]):
+        assert f"fit max {f['fit_max_dist']:.3g}" in ln and ln.index("fit max") < ln.index("chordal")
+        assert ln.split(": ")[-2].endswith(f["status"]) or f"{f['status']};" in ln
+
+
+def test_help_is_plain_and_complete(capsys):
+    """Every argument of every command has help; no reST markup; the input's help names
+    every format the reader takes."""
+    from meshcad_vtk.cli import INPUT_HELP, build_parser
+    from meshcad_vtk.io.reader import SUPPORTED_EXTENSIONS
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    for name, p in [("meshcad", parser), *sub.choices.items()]:
+        text = p.format_help()
+        assert "``" not in text and ":func:" not in text, name
+        for action in p._actions:
+            assert action.help, (name, action.dest)
+    missing = [e for e in SUPPORTED_EXTENSIONS if e not in INPUT_HELP.replace("/", " .")]
+    assert not missing, missing

@@ -109,3 +109,51 @@ def test_triangle_mesh_closest_matches_exhaustive_search():
         cj, _ = closest_point_on_triangles(q, *(np.repeat(x[j:j + 1], len(q), 0) for x in (a, b, c)))
         full = np.minimum(full, np.linalg.norm(cj - q, axis=1))
     np.testing.assert_allclose(d, full, atol=1e-12)
+
+
+def test_the_lattice_separates_the_fit_from_the_mesh_chords():
+    """Nodes on a parabolic cylinder z = c x^2, its exact surface: the fit's error is
+    nil everywhere (the nodes' distances, interpolated), the chordal one is the chords'
+    sag, up to c h^2 / 4 at an x-edge's middle; the deviation's max is the lattice's."""
+    from meshcad_vtk.core.fitting.metrics import lattice_deviation
+
+    c, n = 0.3, 9
+    t = np.array([0.0, 0, 0, 1, 1, 1])
+    ctrl = np.zeros((3, 2, 3))
+    for i, (x, z) in enumerate([(0, 0), (0.5, 0), (1, c)]):
+        ctrl[i, :, 0], ctrl[i, :, 2] = x, z
+    ctrl[:, 1, 1] = 1.0
+    surf = BSplineSurface(ctrl, (t, np.array([0.0, 0, 1, 1])), (2, 1))
+    pts, tri = grid(n, fn=lambda x, y: c * x * x)
+    uv = pts[:, :2].copy()
+    d = deviation(surf, pts, tri, uv=uv, lattice_order=4)
+    np.testing.assert_allclose(d.point_deviation, 0, atol=1e-12)
+    grid4 = lattice_deviation(surf, pts, tri, uv, d.point_deviation, 4)
+    assert np.abs(grid4.fit).max() < 1e-12
+    h = 1.0 / (n - 1)
+    sag = c * h * h / 4
+    assert grid4.chordal.max() <= sag * (1 + 1e-9)
+    assert grid4.chordal.max() >= sag / np.sqrt(1 + (2 * c) ** 2)
+    assert d.max_dist == grid4.chordal.max()
+    # The samples lie on the surface.
+    np.testing.assert_allclose(grid4.points[:, 2], c * grid4.points[:, 0] ** 2, atol=1e-12)
+
+
+def test_faces_are_dealt_largest_first_to_the_least_loaded():
+    from itertools import product
+
+    from meshcad_vtk.core.model import deal
+
+    rng = np.random.default_rng(1)
+    for _ in range(30):
+        sizes = rng.integers(1, 100, rng.integers(1, 9))
+        for pieces in (1, 2, 3):
+            parts = deal(sizes, pieces)
+            assert sorted(i for p in parts for i in p) == list(range(len(sizes)))
+            worst = max(sizes[p].sum() if p else 0 for p in parts)
+            # Graham's bound against the best split (brute force).
+            best = min(max(np.bincount(a, sizes, minlength=pieces))
+                       for a in product(range(pieces), repeat=len(sizes)))
+            assert worst <= 4 / 3 * best + 1e-9
+    # Every n-th face would give piece 0 both large faces.
+    assert deal([100, 1, 90, 1], 2) == [[0], [1, 2, 3]]

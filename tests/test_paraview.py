@@ -26,7 +26,8 @@ pytestmark = pytest.mark.skipif(
     reason="ParaView is not installed (apt-get install paraview python3-paraview xvfb "
            "xauth openmpi-bin)")
 
-PROXIES = {"MeshcadFEReader": "sources", "MeshcadBoundaryFaces": "filters",
+PROXIES = {"MeshcadFEReader": "sources", "MeshcadReconstruct": "filters",
+           "MeshcadBoundaryFaces": "filters",
            "MeshcadWaltonRefine": "filters", "MeshcadFitFaces": "filters",
            "MeshcadMorphCAD": "filters", "MeshcadSTEPWriter": "writers"}
 
@@ -49,6 +50,7 @@ for text in get_plugin_xmls(module):
         if p.tag.endswith("Property") and p.get("name"):
             props[p.get("name")] = {
                 "tag": p.tag, "default": p.get("default_values"), "command": p.get("command"),
+                "visibility": p.get("panel_visibility"),
                 "info": p.get("information_only"), "si_class": p.get("si_class"),
                 "doc": (p.findtext("Documentation") or "").strip(),
                 "domains": {d.tag: dict(d.attrib) for d in p if d.tag.endswith("Domain")},
@@ -91,7 +93,8 @@ out["displacement_array_list"] = strings(faces, "Displacement", "array_list")
 fit = simple.MeshcadFitFaces(Input=faces)
 fit.UpdatePipeline(out["timesteps"][-1])
 out["defaults"] = {}
-for p in (reader, faces, simple.MeshcadWaltonRefine(Input=faces), fit):
+for p in (reader, faces, simple.MeshcadWaltonRefine(Input=faces), fit,
+          simple.MeshcadReconstruct(Input=reader)):
     name = p.GetXMLName()
     out["defaults"][name] = {k: p.GetPropertyValue(k) for k in p.ListProperties()
                              if k not in ("Input", "FileName", "TimestepValues",
@@ -101,38 +104,60 @@ for k, v in out["defaults"].items():
         if not isinstance(vv, (str, int, float, type(None))):
             vv = list(vv)
             v[kk] = vv[0] if len(vv) == 1 else vv
+out["groups"] = {}
+for name in ("MeshcadReconstruct", "MeshcadFitFaces"):
+    sm = pxm.GetPrototypeProxy("filters", name)
+    out["groups"][name] = [
+        [sm.GetPropertyGroup(i).GetXMLLabel(),
+         [sm.GetPropertyGroup(i).GetProperty(k).GetXMLName()
+          for k in range(sm.GetPropertyGroup(i).GetNumberOfProperties())]]
+        for i in range(sm.GetNumberOfPropertyGroups())]
 smpm = servermanager.vtkSMProxyManager.GetProxyManager()
 out["writers_for_fit"] = smpm.GetWriterFactory().GetSupportedFileTypes(fit.SMProxy, 0)
 out["writers_for_faces"] = smpm.GetWriterFactory().GetSupportedFileTypes(faces.SMProxy, 0)
 print("PROBE " + json.dumps(out))
 '''
 
-#: paraview --script: the pipeline, coloured by deviation, a screenshot, a STEP file.
+#: paraview --script: the README's state (bracket.pvsm), what the user sees of it (the
+#: colouring, the colour bar, the Reconstruct panel's properties in order), a screenshot,
+#: and File > Save Data's STEP file.
 GUI_SCRIPT = r'''
-import os
-from paraview.simple import (ColorBy, GetActiveViewOrCreate, LoadPlugin, Render,
-                             SaveData, SaveScreenshot, Show)
-import paraview.simple as simple
+import json, os
+from paraview.simple import (FindSource, GetActiveView, GetColorTransferFunction,
+                             GetDisplayProperties, GetScalarBar, LoadPlugin, LoadState,
+                             Render, SaveData, SaveScreenshot)
 
 LoadPlugin(os.environ["MESHCAD_PLUGIN"])
-reader = simple.MeshcadFEReader(FileName=os.environ["MESHCAD_INPUT"])
-faces = simple.MeshcadBoundaryFaces(Input=reader)
-fit = simple.MeshcadFitFaces(Input=faces)
-view = GetActiveViewOrCreate("RenderView")
-view.ViewSize = [1024, 768]
-display = Show(fit, view)
-ColorBy(display, ("POINTS", "deviation"))
-display.RescaleTransferFunctionToDataRange(True, False)
-display.SetScalarBarVisibility(view, True)
-view.CameraPosition = [60.0, -80.0, 70.0]
-view.CameraFocalPoint = [0.0, 0.0, 0.0]
-view.CameraViewUp = [0.0, 0.0, 1.0]
-view.ResetCamera()
+LoadState(os.environ["MESHCAD_STATE"], data_directory=os.environ["MESHCAD_DATA"])
+fit = FindSource("Meshcad Reconstruct")
+view = GetActiveView()
+display = GetDisplayProperties(fit, view)
+lut = GetColorTransferFunction("fit_deviation")
+bar = GetScalarBar(lut, view)
+proxy = fit.SMProxy
+# The iterator ParaView's panel (pqProxyWidget) lays the properties out by.
+from paraview.servermanager import vtkSMOrderedPropertyIterator
+it = vtkSMOrderedPropertyIterator()
+it.SetProxy(proxy)
+order = []
+it.Begin()
+while not it.IsAtEnd():
+    order.append(it.GetKey())
+    it.Next()
+groups = [(proxy.GetPropertyGroup(i).GetXMLLabel(),
+           [proxy.GetPropertyGroup(i).GetProperty(k).GetXMLName()
+            for k in range(proxy.GetPropertyGroup(i).GetNumberOfProperties())])
+          for i in range(proxy.GetNumberOfPropertyGroups())]
+seen = {"color": list(display.ColorArrayName), "range": list(fit.PointData["fit_deviation"].GetRange()),
+        "lut_range": [lut.RGBPoints[0], lut.RGBPoints[-4]], "bar_visible": bool(bar.Visibility),
+        "bar_title": bar.Title, "bar_unit": bar.ComponentTitle, "bar_format": bar.RangeLabelFormat,
+        "bar_auto_format": int(bar.AutomaticLabelFormat),
+        "properties": order, "groups": groups}
 Render(view)
 SaveScreenshot(os.environ["MESHCAD_PNG"], view, ImageResolution=[1024, 768])
 SaveData(os.environ["MESHCAD_STEP"], proxy=fit)
 with open(os.environ["MESHCAD_DONE"], "w") as f:
-    f.write("done")
+    json.dump(seen, f)
 '''
 
 
@@ -233,11 +258,15 @@ def _check_against_cli(summary, step, cli):
     assert got["solids"] == ref["solids"] == rep["model"]["solids"] == 1
     assert got["volume"] == pytest.approx(ref["volume"], rel=1e-6)
     assert summary["faces"] == rep["model"]["fe_faces"]
-    by_name = {f"face_{f['id']}": f["status"] for f in rep["faces"]}
+    by_name = {f"face_{f['id']}": f for f in rep["faces"]}
     assert sorted(b["name"] for b in summary["blocks"]) == sorted(by_name)
     for b in summary["blocks"]:
-        assert b["status"] == by_name[b["name"]], b
+        f = by_name[b["name"]]
+        assert b["status"] == f["status"], b
         assert b["points"] > 0 and 0.0 <= b["max_deviation"] < rep["model"]["diagonal"] * 0.01
+        # The figure ParaView colours by is the report's (one code path; ParaView's own
+        # numpy and BLAS round differently).
+        assert b["max_fit_deviation"] == pytest.approx(f["fit_max_dist"], rel=1e-6), b
 
 
 def _deviations(summary):
@@ -325,8 +354,28 @@ def test_panel_xml_proxies_and_menus(probe):
         if p["group"] == "filters":
             assert menu == [{"tag": "ShowInMenu", "category": "meshcad"}], name
         for prop, d in p["properties"].items():
-            if prop != "Input" and not d["info"] and d["command"] != "ReloadPythonModule":
+            if prop != "Input" and not d["info"]:
                 assert d["doc"], f"{name}.{prop} has no tooltip"
+        # ParaView's developer button is not on a user's panel.
+        assert not any("Reload" in prop for prop in p["properties"]), name
+
+
+def test_panel_xml_lays_the_panels_out_in_workflow_order(probe):
+    """ParaView lays a panel out in XML order (it would sort by method name): each
+    proxy's properties as the job runs, the options in their stages' sections."""
+    from meshcad_vtk.core.options import OPTIONS
+
+    px = probe["proxies"]
+    assert list(px["MeshcadReconstruct"]["properties"]) == RECONSTRUCT_PANEL
+    assert list(px["MeshcadFitFaces"]["properties"]) == ["Input"] + RECONSTRUCT_PANEL[6:]
+    assert list(px["MeshcadBoundaryFaces"]["properties"]) == RECONSTRUCT_PANEL[:6]
+    assert list(px["MeshcadFEReader"]["properties"])[:3] == ["FileName", "Displacement", "Scale"]
+    assert probe["groups"]["MeshcadReconstruct"] == RECONSTRUCT_GROUPS
+    # Behind the gear: the options the library calls advanced, and only those.
+    for name, d in px["MeshcadReconstruct"]["properties"].items():
+        opt = next((o for o in OPTIONS.values() if o.vtk_name == name), None)
+        if opt is not None:
+            assert (d["visibility"] == "advanced") == opt.advanced, name
 
 
 def test_panel_xml_has_every_option_with_the_librarys_default(probe):
@@ -336,7 +385,8 @@ def test_panel_xml_has_every_option_with_the_librarys_default(probe):
 
     for proxy, cls in (("MeshcadBoundaryFaces", filters.BoundaryFaces),
                        ("MeshcadWaltonRefine", filters.WaltonRefine),
-                       ("MeshcadFitFaces", filters.FitFaces)):
+                       ("MeshcadFitFaces", filters.FitFaces),
+                       ("MeshcadReconstruct", filters.Reconstruct)):
         props = probe["proxies"][proxy]["properties"]
         defaults = probe["defaults"][proxy]
         for name in cls.CARRIES:
@@ -452,10 +502,15 @@ def test_mpirun_two_ranks(pv_prefix, serial_run, cli_reference, tmp_path):
     for k in ref:
         # Same fit, other process: equal up to floating-point summation order.
         assert got[k] == pytest.approx(ref[k], rel=1e-6, abs=1e-9), k
-    # The faces were split: each block says which rank fitted it, and both ranks did.
-    ranks = [b["rank"] for b in summary["blocks"]]
+    # The faces were split by size: each block says which rank fitted it, as dealt.
+    from meshcad_vtk.core.model import deal
+
+    blocks = summary["blocks"]  # in the model's face order, as the filter dealt them
+    ranks = [b["rank"] for b in blocks]
     assert all(r is not None for r in ranks)
     assert sorted(set(ranks)) == [0, 1]
+    dealt = deal([b["triangles"] for b in blocks], 2)
+    assert [i for i, r in enumerate(ranks) if r == 0] == dealt[0]
 
 
 #: Load factors of the morph series: the field of tests/test_morph.py times each.
@@ -513,10 +568,31 @@ def test_morph_cad_follows_time_in_pvpython(pv_prefix, tmp_path):
         assert step_figures(s["output"])["valid"]
 
 
+#: Meshcad Reconstruct's panel, top to bottom: the input's displacement, then the job's
+#: stages in workflow order (tests the XML order ParaView lays the panel out by).
+RECONSTRUCT_PANEL = ["Input", "Displacement", "Scale", "FaceArray", "FeatureAngle",
+                     "CurvatureSplit", "Insertion", "Level", "Normals", "Degree", "Tolerance",
+                     "ControlPoints", "Smoothing", "Samples", "Jobs"]
+RECONSTRUCT_GROUPS = [["Faces", ["FaceArray", "FeatureAngle", "CurvatureSplit"]],
+                      ["Points", ["Insertion", "Level", "Normals"]],
+                      ["Surface (0 = automatic)", ["Degree", "Tolerance", "ControlPoints",
+                                                   "Smoothing"]],
+                      ["Output (0 = automatic)", ["Samples", "Jobs"]]]
+BRACKET = ROOT / "sample_data" / "l_bracket_tet4.msh"
+#: Where the GUI test leaves its screenshot (a CI artifact; the README's is docs/).
+SCREENSHOT = ROOT / "out" / "paraview_bracket.png"
+
+
 @pytest.mark.skipif(shutil.which("xvfb-run") is None, reason="xvfb-run missing (xvfb xauth)")
-def test_gui_screenshot_and_step(pv_prefix, cli_reference, tmp_path):
+def test_gui_state_screenshot_and_step(pv_prefix, tmp_path):
+    """The GUI opens the README's state: the bracket through Meshcad Reconstruct,
+    coloured by fit_deviation over the faces' own fit error (the CLI's figure), a colour
+    bar in mm with a fixed format, the panel in workflow order with no Reload button;
+    File > Save Data writes the CLI's solid."""
     from vtkmodules.util.numpy_support import vtk_to_numpy
     from vtkmodules.vtkIOImage import vtkPNGReader
+
+    from meshcad_vtk.cli import main
 
     script = tmp_path / "gui.py"
     script.write_text(GUI_SCRIPT)
@@ -525,12 +601,32 @@ def test_gui_screenshot_and_step(pv_prefix, cli_reference, tmp_path):
         pv_prefix, ["timeout", "300", "xvfb-run", "-a", "-s", "-screen 0 1280x1024x24",
                     "paraview", "--dr", f"--script={script}", "--exit"],
         timeout=360, MESHCAD_PLUGIN=pv_prefix / "plugins" / "meshcad_plugin.py",
-        MESHCAD_INPUT=SAMPLE, MESHCAD_PNG=png, MESHCAD_STEP=step, MESHCAD_DONE=done)
+        MESHCAD_STATE=ROOT / "paraview_plugin" / "examples" / "bracket.pvsm",
+        MESHCAD_DATA=ROOT / "sample_data", MESHCAD_PNG=png, MESHCAD_STEP=step,
+        MESHCAD_DONE=done)
     print(f"\nparaview GUI under Xvfb: {sec:.1f} s")
     assert res.returncode == 0 and done.is_file(), res.stderr[-4000:]
-    # The STEP file: a valid solid with the command line's faces.
-    got, ref = step_figures(step), cli_reference["step"]
-    assert got["valid"] and got["solids"] == 1 and got["faces"] == ref["faces"]
+    seen = json.loads(done.read_text())
+    ref = tmp_path / "cli.json"
+    assert main(["reconstruct", str(BRACKET), "-o", str(tmp_path / "cli.step"), "--report",
+                 str(ref)]) == 0
+    report = json.loads(ref.read_text())
+    # The colour: fit_deviation, spanning the faces' fit error as the CLI reports it.
+    assert seen["color"] == ["POINTS", "fit_deviation"]
+    top = max(f["fit_max_dist"] for f in report["faces"] if f["fit_max_dist"] is not None)
+    assert seen["range"][1] == pytest.approx(top, rel=1e-6)
+    assert 0.0 <= seen["range"][0] < 1e-3 * top
+    assert seen["lut_range"] == pytest.approx(seen["range"], rel=1e-9, abs=1e-12)
+    assert seen["bar_visible"] and seen["bar_title"] == "fit deviation"
+    assert seen["bar_unit"] == "(mm)" and seen["bar_format"] == "%-#.4f"
+    assert seen["bar_auto_format"] == 0
+    # The panel: workflow order, sections, no developer's Reload button.
+    assert seen["properties"] == RECONSTRUCT_PANEL
+    assert seen["groups"] == RECONSTRUCT_GROUPS
+    # The STEP file: a valid solid with the command line's faces and volume.
+    got, want = step_figures(step), step_figures(tmp_path / "cli.step")
+    assert got["valid"] and got["solids"] == 1 and got["faces"] == want["faces"]
+    assert got["volume"] == pytest.approx(want["volume"], rel=1e-6)
     # The screenshot: 1024 x 768, not one colour, with the colour map's hues on the faces.
     assert png.stat().st_size > 10_000
     reader = vtkPNGReader()
@@ -547,6 +643,8 @@ def test_gui_screenshot_and_step(pv_prefix, cli_reference, tmp_path):
     assert 0.2 < share_bg < 0.95  # the model covers part of the picture
     saturated = (rgb.max(axis=1) - rgb.min(axis=1)) > 60
     assert saturated.mean() > 0.02  # cool-to-warm colours, not grey shading only
+    SCREENSHOT.parent.mkdir(exist_ok=True)
+    shutil.copyfile(png, SCREENSHOT)
 
 
 def test_setup_refuses_a_missing_pvpython(tmp_path):

@@ -26,8 +26,8 @@ from meshcad_vtk.cli import main  # noqa: E402
 from meshcad_vtk.errors import FitError, InputError  # noqa: E402
 from meshcad_vtk.pipeline import reconstruct  # noqa: E402
 from meshcad_vtk.vtk import convert  # noqa: E402
-from meshcad_vtk.vtk.filters import (BoundaryFaces, FEReader, FitFaces, STEPWriter,  # noqa: E402
-                                     WaltonRefine)
+from meshcad_vtk.vtk.filters import (BoundaryFaces, FEReader, FitFaces, Reconstruct,  # noqa: E402
+                                     STEPWriter, WaltonRefine)
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "sample_data")
 FRD = os.path.join(DATA, "block_hole_ccx.frd")
@@ -97,7 +97,11 @@ def test_face_count_and_step_match_the_command_line(run):
     assert count(shape, "SOLID") == count(run["cli"], "SOLID") == 1
     assert count(shape, "FACE") == count(run["cli"], "FACE") == len(rec.faces)
     assert run["writer"].GetFaceCount() == len(rec.faces)
-    assert run["writer"].brep.valid
+    result = run["writer"].GetResult()
+    assert result["valid"] and result["solids"] == 1
+    assert result["volume"] == pytest.approx(rec.build_brep().volume, rel=1e-9)
+    # The writer keeps only the verdict, not the model or its OCCT shape.
+    assert not hasattr(run["writer"], "brep") and not hasattr(run["writer"], "model")
 
 
 def _point_triangle_distance(p, a, b, c):
@@ -121,23 +125,45 @@ def _point_triangle_distance(p, a, b, c):
 
 
 def test_deviation_colours_are_distances_to_the_face_mesh(run):
-    """The point array ``deviation`` of each block, against the distance of its samples
-    to the face's own triangles computed here; the block's figures bound it."""
+    """Each block's point arrays: ``chordal_deviation`` at least each sample's distance to
+    the face's own triangles computed here (it is the larger of that and the facet
+    point's distance to the surface), ``deviation`` its old name; ``fit_deviation``, the
+    colour on Show. Their maxima are the face's report figures exactly (one code path),
+    and the cell data carry the verdict."""
+    from meshcad_vtk.core.model import FACE_STATUSES
+
     rng = np.random.default_rng(0)
     for (name, block, d), fr in zip(blocks(run["mb"]), run["rec"].faces):
         assert d["status"] == fr.status and int(d["face_id"][0]) == fr.id
         assert (d["name"] or None) == fr.name
-        dev = vtk_to_numpy(block.GetPointData().GetArray("deviation"))
-        fid = vtk_to_numpy(block.GetPointData().GetArray("face_id"))
-        assert len(dev) == block.GetNumberOfPoints() > 0 and np.all(fid == fr.id)
+        pd = block.GetPointData()
+        chord = vtk_to_numpy(pd.GetArray("chordal_deviation"))
+        fit = vtk_to_numpy(pd.GetArray("fit_deviation"))
+        np.testing.assert_array_equal(vtk_to_numpy(pd.GetArray("deviation")), chord)
+        assert pd.GetScalars().GetName() == "fit_deviation"
+        fid = vtk_to_numpy(pd.GetArray("face_id"))
+        assert len(chord) == len(fit) == block.GetNumberOfPoints() > 0 and np.all(fid == fr.id)
         pts = vtk_to_numpy(block.GetPoints().GetData())
         fp = d["face_points"].reshape(-1, 3)
         ft = d["face_triangles"].reshape(-1, 3).astype(int)
         pick = rng.choice(len(pts), min(150, len(pts)), replace=False)
         want = _point_triangle_distance(pts[pick], fp[ft[:, 0]], fp[ft[:, 1]], fp[ft[:, 2]]).min(1)
-        np.testing.assert_allclose(dev[pick], want, rtol=1e-9, atol=1e-12 * run["rec"].mesh.diagonal)
-        # The two-sided max covers every sample's distance.
-        assert dev.max() <= d["max_dist"][0] * (1 + 1e-9)
+        assert np.all(chord[pick] >= want * (1 - 1e-9) - 1e-12 * run["rec"].mesh.diagonal)
+        # What the view's colour bar spans is what the report says.
+        assert chord.max() == d["max_dist"][0]
+        assert fit.max() == pytest.approx(d["fit_max_dist"][0], rel=1e-12)
+        assert 0.0 <= fit.min() and fit.max() <= chord.max() * (1 + 1e-9)
+        cells = block.GetCellData()
+        status = vtk_to_numpy(cells.GetArray("status"))
+        ratio = vtk_to_numpy(cells.GetArray("fit_to_tolerance"))
+        tol = vtk_to_numpy(cells.GetArray("tolerance"))
+        assert len(status) == block.GetNumberOfCells()
+        assert np.all(status == FACE_STATUSES.index(fr.status))
+        np.testing.assert_allclose(tol, d["tolerance"][0])
+        np.testing.assert_allclose(ratio, d["fit_max_dist"][0] / d["tolerance"][0], rtol=1e-12)
+        assert (ratio[0] <= 1.0) == bool(d["tolerance_met"][0])
+    names = run["mb"].GetFieldData().GetAbstractArray("status_names")
+    assert [names.GetValue(i) for i in range(names.GetNumberOfValues())] == list(FACE_STATUSES)
 
 
 def test_boundary_faces_output(run):
@@ -189,7 +215,10 @@ def test_blocks_rebuild_the_same_brep(run, tmp_path):
 
 
 def test_pieces_split_the_faces_and_merge_to_the_serial_result(run, tmp_path):
-    """Under MPI each piece fits every n-th face; the merged blocks write the same STEP."""
+    """Under MPI each piece fits its share, dealt by size (largest first, to the least
+    loaded); the merged blocks write the same STEP."""
+    from meshcad_vtk.core.model import deal
+
     fitter = FitFaces()
     fitter.SetSamples(2)
     fitter.SetInputConnection(run["faces"].GetOutputPort())
@@ -201,7 +230,10 @@ def test_pieces_split_the_faces_and_merge_to_the_serial_result(run, tmp_path):
         parts.append(mb)
     n = len(run["rec"].faces)
     filled = [[parts[p].GetBlock(i) is not None for i in range(n)] for p in range(2)]
-    assert filled[0] == [i % 2 == 0 for i in range(n)] and filled[1] == [i % 2 == 1 for i in range(n)]
+    dealt = deal([len(fr.face.triangles) for fr in run["rec"].faces], 2)
+    for p in range(2):
+        assert [i for i in range(n) if filled[p][i]] == dealt[p]
+    assert all(a != b for a, b in zip(*filled))  # each face on one piece
     for i in range(n):
         if parts[0].GetBlock(i) is None:
             parts[0].SetBlock(i, parts[1].GetBlock(i))
@@ -209,7 +241,10 @@ def test_pieces_split_the_faces_and_merge_to_the_serial_result(run, tmp_path):
 
     merged = convert.model_from_blocks(parts[0])
     for a, b in zip(merged.faces, run["rec"].faces):
-        assert a.deviation.max_dist == pytest.approx(b.deviation.max_dist, rel=1e-12)
+        # (The chordal max is over the view's lattice, Samples 2 here: not compared.)
+        assert a.deviation.fit_max_dist == pytest.approx(b.deviation.fit_max_dist, rel=1e-12)
+        np.testing.assert_allclose(a.surface.control_points, b.surface.control_points,
+                                   rtol=0, atol=1e-12 * run["rec"].mesh.diagonal)
     assert write_step(merged, build_brep(merged), tmp_path / "m.step")["faces"] == n
 
 
@@ -438,6 +473,21 @@ def test_progress_events(run):
     assert np.all(np.diff(seen) >= 0)
 
 
+def test_the_writer_shows_progress_face_by_face(run, tmp_path):
+    """Building the B-rep is most of a write: the writer reports each face of it."""
+    writer = STEPWriter()
+    writer.SetInputConnection(run["fitter"].GetOutputPort())
+    writer.SetFileName(str(tmp_path / "p.step"))
+    seen = []
+    writer.AddObserver(vtkCommand.ProgressEvent, lambda obj, event: seen.append(
+        (obj.GetProgress(), obj.GetProgressText())))
+    assert writer.Write() == 1
+    faces = [t for _, t in seen if t and t.startswith("B-rep face")]
+    assert len(faces) >= len(run["rec"].faces)
+    fractions = [f for f, _ in seen]
+    assert fractions[-1] == 1.0 and np.all(np.diff(fractions) >= 0)
+
+
 def test_filters_load_no_occt_and_the_package_no_vtk():
     code = (
         "import sys\n"
@@ -549,3 +599,50 @@ def test_messages_reach_output_messages_as_one_line(monkeypatch, vtk_messages):
     assert "\n" not in errors[0].strip()
     assert len(warns) == 1 and "first line second line" in warns[0]
     assert "\n" not in warns[0].strip()
+
+
+def test_reconstruct_filter_is_the_chain_in_one(run):
+    """Reconstruct on the reader's output gives BoundaryFaces -> FitFaces' blocks: the
+    same names, samples, nets and figures."""
+    reader = FEReader()
+    reader.SetFileName(run["path"])
+    one = Reconstruct()
+    one.SetSamples(3)
+    one.SetInputConnection(reader.GetOutputPort())
+    one.Update()
+    got, want = blocks(one.GetOutputDataObject(0)), blocks(run["mb"])
+    assert [g[0] for g in got] == [w[0] for w in want]
+    for (_, gb, gd), (_, wb, wd) in zip(got, want):
+        np.testing.assert_array_equal(vtk_to_numpy(gb.GetPoints().GetData()),
+                                      vtk_to_numpy(wb.GetPoints().GetData()))
+        for key in ("control_points", "knots_u", "knots_v", "fit_max_dist", "max_dist"):
+            np.testing.assert_array_equal(gd[key], wd[key])
+        assert gd["status"] == wd["status"]
+    assert one.GetFaceArray() == "" and one.GetFeatureAngle() == run["faces"].GetFeatureAngle()
+
+
+def test_a_displacement_on_the_readers_deformed_output_is_refused():
+    """The reader's output is deformed already: naming its field again would move the
+    part twice, so it is an error naming both; (auto) takes it as shown."""
+    ours = FEReader()
+    ours.SetFileName(MSH.replace(".msh", ".vtu"))
+    ours.Update()
+    with pytest.raises(InputError, match="already deformed by 'U'.*adding 'U' would move"):
+        convert.fe_mesh(ours.GetOutputDataObject(0), displacement="U")
+    shown = convert.fe_mesh(ours.GetOutputDataObject(0))
+    np.testing.assert_array_equal(shown.points, convert.fe_mesh(
+        ours.GetOutputDataObject(0), displacement="none").points)
+
+
+def test_the_writers_step_header_names_meshcad_and_the_input(run):
+    """FILE_NAME and FILE_DESCRIPTION: the input file and meshcad's version, as the
+    command line writes them, no OCCT placeholders for author and organisation."""
+    from meshcad_vtk import __version__
+
+    for path in (run["tmp"] / "vtk.step", run["tmp"] / "cli.step"):
+        text = path.read_text()
+        header = text[: text.index("ENDSEC;")]
+        source = os.path.basename(run["path"])
+        assert f"'B-rep fitted by meshcad {__version__} from {source}'" in header
+        assert f"FILE_NAME('{source}'" in header and f"'meshcad {__version__}'" in header
+        assert "'Author'" not in header and "('Open CASCADE')" not in header

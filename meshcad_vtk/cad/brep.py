@@ -650,7 +650,7 @@ def _nest_cavities(b, solids, void_faces):
     return out, sum(len(v) for v in inner.values())
 
 
-def build_brep(items, plan, *, precision):
+def build_brep(items, plan, *, precision, progress=None):
     """Trimmed faces on shared edges, sewn into shells and solids.
 
     Parameters
@@ -660,6 +660,9 @@ def build_brep(items, plan, *, precision):
     plan : EdgePlan
     precision : float
         Geometric precision for OCCT (a small fraction of the model size).
+    progress : callable, optional
+        ``progress(fraction, text)`` before each face (the faces are 0 to 0.9, sewing
+        the rest).
 
     Returns
     -------
@@ -676,7 +679,9 @@ def build_brep(items, plan, *, precision):
     b = _Builder(plan, precision)
     built = {}
     faces = []
-    for face, surface, uv in items:
+    for k, (face, surface, uv) in enumerate(items):
+        if progress is not None:
+            progress(0.9 * k / len(items), f"B-rep face {face.id}")
         fb = FaceBuild(id=face.id)
         try:
             occ_face = _make_face(b, face, surface, np.asarray(uv, dtype=float), plan.faces[face.id])

@@ -23,7 +23,7 @@ from ..errors import MeshcadError
 BREP_RETRIES = 2
 
 
-def build_brep(model):
+def build_brep(model, *, progress=None):
     """Trim the fitted faces by their shared edge curves and sew them into shells/solids.
 
     A face the kernel cannot build, or that the model check blames, is fitted again on
@@ -32,7 +32,8 @@ def build_brep(model):
     that still fails is marked failed in ``model.faces`` (status, reason; no surface if
     the kernel could not build it) and the rest carries on; its neighbours then end on
     free edges (an open shell). Each built face gets its ``max_edge_tolerance``;
-    ``model.timings["brep"]`` the seconds.
+    ``model.timings["brep"]`` the seconds. ``progress(fraction, text)`` is told of each
+    face the first round builds.
 
     Returns
     -------
@@ -50,7 +51,7 @@ def build_brep(model):
     for round_ in range(BREP_RETRIES + 1):
         # Each round builds on copies: a round that does worse leaves no trace.
         model.faces = [replace(f) for f in fits]
-        brep = _build_once(model)
+        brep = _build_once(model, progress if round_ == 0 else None)
         score = (len(model.failed), not brep.valid, brep.max_edge_tolerance)
         if best is None or score < best[0]:
             best = (score, brep, model.faces, list(fits))
@@ -82,7 +83,7 @@ def build_brep(model):
     return brep
 
 
-def _build_once(model):
+def _build_once(model, progress=None):
     """One B-rep of the model's fitted faces, and the model check on it."""
     from .brep import build_brep as build
 
@@ -101,7 +102,7 @@ def _build_once(model):
     plan = plan_edges([f.face for f in ok], uv, periodic, chains=chains,
                       surfaces={f.id: f.surface for f in ok})
     brep = build([(f.face, f.surface, uv[f.id]) for f in ok], plan,
-                 precision=PRECISION * model.mesh.diagonal)
+                 precision=PRECISION * model.mesh.diagonal, progress=progress)
     for f in ok:
         fb = brep.faces_built.get(f.id)
         if fb is None:

@@ -107,6 +107,9 @@ def write_step(shape, path, *, names=None, schema="ap214", units="mm", source=""
         raise KernelError(f"{path}: STEP transfer failed.")
     header = APIHeaderSection_MakeHeader(writer.ChangeWriter().Model())
     header.SetOriginatingSystem(TCollection_HAsciiString(f"meshcad {__version__}"))
+    # OCCT's placeholders ('Author', 'Open CASCADE') would claim an author and owner.
+    header.SetAuthorValue(1, TCollection_HAsciiString(""))
+    header.SetOrganizationValue(1, TCollection_HAsciiString(""))
     header.SetName(TCollection_HAsciiString(os.path.basename(source) or os.path.basename(os.fspath(path))))
     header.SetDescriptionValue(1, TCollection_HAsciiString(
         f"B-rep fitted by meshcad {__version__} from {os.path.basename(source) or 'an FE mesh'}"))

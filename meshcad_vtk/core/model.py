@@ -17,10 +17,9 @@ import numpy as np
 from ..errors import MeshcadError, MeshcadWarning
 from .fitting.fit import fit_surface
 from .fitting.select import HoldOut
-from .fitting.metrics import deviation, lattice, pole_triangles
+from .fitting.metrics import deviation, lattice_deviation, view_split
 from .insertion.walton import insert_points
 from .options import OPTIONS, FitOptions
-from .topology.geometry import unwrap_periodic
 from .topology.boundary import MeshEdges
 from .topology.normals import quadric_normals, ring_neighbours
 
@@ -141,7 +140,7 @@ class Model:
 
     def face_blocks(self, *, samples=None):
         """Per fitted face: (name, points, triangles, point arrays, face record), the
-        sampled surface over its trimmed domain."""
+        sampled surface over its trimmed domain (point arrays as :meth:`sampled`)."""
         pts, tris, data = self.sampled(samples=samples)
         blocks = []
         for fr in self.faces:
@@ -155,63 +154,66 @@ class Model:
             t = remap[tris]
             t = t[(t >= 0).all(axis=1)]
             blocks.append((f"face_{fr.id}", pts[idx], t,
-                           {"deviation": data["deviation"][idx], "face_id": data["face_id"][idx]},
-                           fr))
+                           {k: v[idx] for k, v in data.items()}, fr))
         return blocks
 
     def sampled(self, *, samples=None, distances=True):
         """The fitted faces sampled over their trimmed domains, for viewing.
 
         Each face's mesh triangles are mapped to (u, v), split ``samples x samples``, and
-        the surface is evaluated at the lattice points. Default: 4 on faces of up to 2500
-        triangles, fewer on denser faces (about 40,000 sub-triangles per face, at least 1).
-        ``distances=False`` leaves "deviation" zero (the closest-point search is the cost).
+        the surface is evaluated at the lattice points (:func:`lattice_deviation`).
+        Default: the fit's ``samples`` option, else 4 on faces of up to 2500 triangles and
+        fewer on denser faces (:func:`view_split`), the lattice the faces' max deviation
+        was taken over, so a view's ranges are the report's figures.
+        ``distances=False`` leaves the deviations zero (the searches are the cost).
 
         Returns
         -------
         points : (p, 3) float
         triangles : (t, 3) int
-        point_data : dict with "deviation" (distance to the face's mesh) and "face_id"
+        point_data : dict
+            "fit_deviation" (the FE nodes' distances to the surface, interpolated over
+            the facets: the fit's error; its max is the face's ``fit_max_dist``),
+            "chordal_deviation" (the surface's distance to the facets both ways, the
+            mesh's chordal error included: its max is ``chordal_max_dist``),
+            "deviation" (the chordal one under its old name, kept one release) and
+            "face_id".
         """
-        from .topology.geometry import TriangleMesh
-
         samples = OPTIONS["samples"].check(samples if samples is not None else self.options.samples)
-        pts, tris, dev, fid = [], [], [], []
+        pts, tris, fit, chord, fid = [], [], [], [], []
         base = 0
         for fr in self.faces:
             if not fr.ok:
                 continue
             f, s = fr.face, fr.surface
-            n = samples if samples is not None else _view_split(len(f.triangles))
-            lat, sub = lattice(n), _lattice_triangles(n)
+            n = samples if samples is not None else view_split(len(f.triangles))
             uv = s.fit_report.uv[: len(f.points)]
-            tuv = unwrap_periodic(uv[f.triangles], *s.periodic)
-            q = np.einsum("rk,mkc->mrc", lat, tuv).reshape(-1, 2)
-            p = s.evaluate(q[:, 0], q[:, 1])
-            if f.closed:
-                # On a sphere base the (u, v) triangles near a pole are no image of the
-                # facets (polar angles bend them), and none is of a pole's own triangle:
-                # the facets' points projected instead (from the nearest grid samples
-                # around a pole), which tile the surface with no crack.
-                flat = np.einsum("rk,mkc->mrc", lat, f.points[f.triangles]).reshape(-1, 3)
-                p = s.project(flat, u0=q[:, 0], v0=q[:, 1], iterations=20)[2]
-                pole = np.repeat(pole_triangles(tuv, s.periodic[0]), len(lat))
-                if pole.any():
-                    p[pole] = s.project(flat[pole])[2]
-            d = TriangleMesh(f.points, f.triangles).closest(p)[0] if distances else np.zeros(len(p))
+            if distances and fr.deviation is not None:
+                node = fr.deviation.point_deviation
+            else:
+                node = np.zeros(len(f.points))
+            grid = lattice_deviation(s, f.points, f.triangles, uv, node, n, closed=f.closed)
+            if not distances:
+                grid.chordal[:] = 0.0
+            sub = _lattice_triangles(n)
             m = len(f.triangles)
-            t = (sub[None, :, :] + (np.arange(m) * len(lat))[:, None, None]).reshape(-1, 3)
-            pts.append(p)
+            per = len(grid.points) // max(m, 1)
+            t = (sub[None, :, :] + (np.arange(m) * per)[:, None, None]).reshape(-1, 3)
+            pts.append(grid.points)
             tris.append(t + base)
-            dev.append(d)
-            fid.append(np.full(len(p), fr.id, dtype=np.int64))
-            base += len(p)
+            fit.append(grid.fit)
+            chord.append(grid.chordal)
+            fid.append(np.full(len(grid.points), fr.id, dtype=np.int64))
+            base += len(grid.points)
         if not pts:
+            empty = np.zeros(0)
             return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), {
-                "deviation": np.zeros(0), "face_id": np.zeros(0, dtype=np.int64)}
+                "fit_deviation": empty, "chordal_deviation": empty, "deviation": empty,
+                "face_id": np.zeros(0, dtype=np.int64)}
+        chord = np.concatenate(chord)
         return (np.concatenate(pts), np.concatenate(tris),
-                {"deviation": np.concatenate(dev), "face_id": np.concatenate(fid)})
-
+                {"fit_deviation": np.concatenate(fit), "chordal_deviation": chord,
+                 "deviation": chord.copy(), "face_id": np.concatenate(fid)})
 
 
 #: Each mesh triangle is split DEVIATION_SPLIT x DEVIATION_SPLIT for the deviation
@@ -247,11 +249,6 @@ def face_volume(face):
 def mesh_volume(faces):
     """Volume enclosed by the faces' triangles (divergence theorem; outward triangles)."""
     return sum(_six_volumes(fr.face) for fr in faces) / 6.0
-
-
-def _view_split(m):
-    """Default split of a face's m triangles for viewing (see :meth:`Reconstruction.sampled`)."""
-    return int(np.clip(np.floor(np.sqrt(40000.0 / max(m, 1))), 1, 4))
 
 
 def _lattice_triangles(n):
@@ -339,7 +336,8 @@ def fit_face(face, options, *, constraints=None, bases=None, extension=None, tan
                                smoothing=options.smoothing, bases=bases, holdout=holdout)
             uv = None if loop else surf.fit_report.uv[: len(face.points)]
             split = DEVIATION_SPLIT if len(face.triangles) <= DENSE_FACE else DEVIATION_SPLIT - 1
-            return surf, deviation(surf, face.points, face.triangles, uv=uv, samples=split)
+            return surf, deviation(surf, face.points, face.triangles, uv=uv, samples=split,
+                                   lattice_order=options.samples, closed=face.closed)
 
         surf, dev = fit(options.tolerance)
         rep = surf.fit_report
@@ -430,6 +428,10 @@ def _holdout(face, options):
                             shape=(n, n + m))
         comp = inc[nodes]
     return HoldOut(nodes=nodes, companions=comp)
+
+
+#: A face's status, in the order of its code in the views' ``status`` cell array.
+FACE_STATUSES = ("ok", "tolerance_missed", "plane_fallback", "failed")
 
 
 def _status(rep, dev):
@@ -666,6 +668,21 @@ def _fit_inputs(i, faces, chains, pairs):
                     border_normals=_tangent_normals(i, faces, chains))
     return dict(constraints=curve_samples(faces[i], chains, skip_soft=True),
                 extension=_extension(faces[i], faces[pairs[i]]))
+
+
+def deal(sizes, pieces):
+    """Indices of faces of the given sizes dealt to ``pieces`` processes, largest first,
+    each to the least-loaded one (Graham's LPT rule: the slowest process ends within 4/3
+    of the best split). Every n-th face instead can hand one process the largest faces
+    together. Returns ``pieces`` sorted index lists."""
+    sizes = np.asarray(sizes, dtype=float)
+    load = np.zeros(max(int(pieces), 1))
+    out = [[] for _ in load]
+    for i in np.argsort(-sizes, kind="stable"):  # loop over faces, not points
+        k = int(np.argmin(load))
+        out[k].append(int(i))
+        load[k] += sizes[i]
+    return [sorted(o) for o in out]
 
 
 def fit_faces(faces, mesh, options=None, *, progress=None, timings=None, constrain_edges=True,

@@ -220,8 +220,9 @@ class FitOptions:
     # Output
     samples: int | None = _option(
         None, "Samples per mesh triangle edge when the fitted faces are sampled for "
-        "viewing.", "int", lo=1, hi=64, auto="by face density: 4, fewer on faces of "
-        "more than 2500 triangles", stage="output")
+        "viewing (the chordal max deviation is taken over the same samples).", "int",
+        lo=1, hi=64, auto="by face density: 4, fewer on faces of more than 2500 triangles",
+        stage="output")
     jobs: int | None = _option(
         None, "Processes fitting faces in parallel (the geometry does not depend on it).",
         "int", lo=1, stage="output", advanced=True,

@@ -364,7 +364,8 @@ def fe_mesh(dataset, *, displacement=None, scale=1.0):
         they are. Default None detects one, as :func:`meshcad_vtk.read_fe` does, unless
         the dataset is already deformed: meshcad's own output (FEReader,
         :func:`unstructured_grid`) says so in its field data ``displacement``, and its
-        undeformed points are the points less ``scale`` times that field.
+        undeformed points are the points less ``scale`` times that field. A name on
+        such a dataset is an InputError (it would be applied twice).
     scale : float
 
     Returns
@@ -393,6 +394,12 @@ def fe_mesh(dataset, *, displacement=None, scale=1.0):
     source = meta.get("source", "") if isinstance(meta.get("source"), str) else ""
     pts, reference = points[used], None
     shown = meta.get("displacement")
+    if isinstance(shown, str) and shown and displacement not in (None, "none"):
+        # The field was applied once already (the reader's output): twice moves it 2x.
+        raise InputError(
+            f"{source or 'the dataset'}: the points are already deformed by {shown!r} "
+            f"(meshcad's reader applied it); adding {displacement!r} would move them "
+            "again. Leave Displacement at (auto), or read the file undeformed.")
     if displacement is None and isinstance(shown, str):
         # Already deformed by meshcad (or found to need none): taken as shown; the
         # undeformed points are recovered where the field is still there (for morph).
@@ -756,13 +763,17 @@ def fit_blocks(rec, *, samples=None, face_ids=None):
     """
     from vtkmodules.vtkCommonDataModel import vtkPolyData
 
+    from ..core.model import FACE_STATUSES
+
     sampled = {b[4].id: b for b in rec.face_blocks(samples=samples)}
     model = _model_json(rec)
     by_id = {}
     for fr in rec.faces:
         if fr.id in sampled:
             _, p, t, arrays, _ = sampled[fr.id]
-            block = polydata(p, t, point_data=arrays)
+            block = polydata(p, t, point_data=arrays, cell_data=_status_cells(fr, len(t)))
+            # What ParaView colours by on Show: the fit's own error.
+            block.GetPointData().SetActiveScalars("fit_deviation")
         else:
             block = vtkPolyData()
         fd = block.GetFieldData()
@@ -774,10 +785,27 @@ def fit_blocks(rec, *, samples=None, face_ids=None):
     mb = multiblock([(f"face_{i}", by_id.get(i)) for i in ids])
     set_field(mb.GetFieldData(), "model", model)
     mb.GetFieldData().AddArray(_vtk_array(np.array(ids, dtype=np.int64), "face_ids"))
+    mb.GetFieldData().AddArray(_string_array("status_names", list(FACE_STATUSES)))
     if rec.chains is not None:
         for name, value in _chain_fields(rec.chains).items():
             set_field(mb.GetFieldData(), name, value)
     return mb
+
+
+def _status_cells(fr, n):
+    """Per-cell copies of a face's verdict, so that a view can threshold on them:
+    ``status`` (its index in :data:`~meshcad_vtk.core.model.FACE_STATUSES`, named in the
+    multiblock's ``status_names``), ``tolerance`` and ``fit_to_tolerance`` (the nodes'
+    max distance over the tolerance: above 1 misses it)."""
+    from ..core.model import FACE_STATUSES
+
+    rep = fr.surface.fit_report
+    tol = float(rep.tolerance) if rep.tolerance else float("nan")
+    dev = fr.deviation
+    ratio = dev.fit_max_dist / tol if dev is not None and tol > 0 else float("nan")
+    code = FACE_STATUSES.index(fr.status) if fr.status in FACE_STATUSES else len(FACE_STATUSES) - 1
+    return {"status": np.full(n, code, dtype=np.int32),
+            "tolerance": np.full(n, tol), "fit_to_tolerance": np.full(n, ratio)}
 
 
 def _offsets(parts):

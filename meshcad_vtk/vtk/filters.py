@@ -2,6 +2,7 @@
 and for the ParaView plugin, which only decorates and forwards to them.
 
     FEReader -> BoundaryFaces -> [WaltonRefine] / FitFaces -> STEPWriter
+    FEReader (or any reader) -> Reconstruct (the two in one) -> STEPWriter
     FEReader (or any reader) -> MorphCAD (+ the original STEP) -> STEPWriter
 
 Each filter is thin: it unpacks its input (:mod:`meshcad_vtk.vtk.convert`), calls the
@@ -33,8 +34,8 @@ from ..core.options import OPTIONS, FitOptions
 from ..errors import InputError, MeshcadError
 from . import convert
 
-__all__ = ["FEReader", "BoundaryFaces", "WaltonRefine", "FitFaces", "MorphCAD", "STEPWriter",
-           "STEP_EXTENSIONS", "CAD_EXTENSIONS", "SCHEMAS", "UNITS", "OPTIONS"]
+__all__ = ["FEReader", "BoundaryFaces", "WaltonRefine", "FitFaces", "Reconstruct", "MorphCAD",
+           "STEPWriter", "STEP_EXTENSIONS", "CAD_EXTENSIONS", "SCHEMAS", "UNITS", "OPTIONS"]
 
 #: File extensions the STEP writer takes.
 STEP_EXTENSIONS = (".step", ".stp")
@@ -367,7 +368,32 @@ class FEReader(_Displacement, _Algorithm):
 # --------------------------------------------------------------------------------------
 # BoundaryFaces
 # --------------------------------------------------------------------------------------
-class BoundaryFaces(_Options, _Displacement, _Algorithm):
+#: The options that decide the faces (BoundaryFaces'), carried on to the fit.
+PARTITION_OPTIONS = ("face_array", "feature_angle", "curvature_split")
+
+
+class _Faces:
+    """The faces of :class:`BoundaryFaces` and :class:`Reconstruct`."""
+
+    def _faces(self, inp, *, share=1.0):
+        """The input's boundary split into faces, as polydata; progress up to ``share``."""
+        from ..core.topology.boundary import boundary_surface
+        from ..core.topology.faces import partition
+
+        opts = self._fit_options()
+        mesh = convert.fe_mesh(inp, displacement=self._displacement or None, scale=self._scale)
+        boundary = boundary_surface(mesh)
+        self._progress(0.3 * share, "faces")
+        labels, names = partition(boundary, mesh, face_array=opts.face_array,
+                                  feature_angle=opts.feature_angle,
+                                  curvature_split=opts.curvature_split)
+        out = convert.boundary_polydata(mesh, boundary, labels, names)
+        convert.set_field(out.GetFieldData(), "partition", json.dumps(
+            {name: getattr(opts, name) for name in PARTITION_OPTIONS}))
+        return out
+
+
+class BoundaryFaces(_Faces, _Options, _Displacement, _Algorithm):
     """Volume or shell mesh (any ``vtkDataSet``) -> its boundary triangles with CAD face
     ids (``vtkPolyData``), through :mod:`meshcad_vtk.core.topology.faces`.
 
@@ -388,7 +414,7 @@ class BoundaryFaces(_Options, _Displacement, _Algorithm):
     Scale.
     """
 
-    CARRIES = ("face_array", "feature_angle", "curvature_split")
+    CARRIES = PARTITION_OPTIONS
 
     def __init__(self):
         super().__init__(nInputPorts=1, inputType="vtkDataSet", nOutputPorts=1,
@@ -401,21 +427,7 @@ class BoundaryFaces(_Options, _Displacement, _Algorithm):
         return self._produce(out_info, vtkPolyData, self._faces,
                              vtkDataSet.GetData(in_info[0], 0), "boundary")
 
-    def _faces(self, inp):
-        from ..core.topology.boundary import boundary_surface
-        from ..core.topology.faces import partition
 
-        opts = self._fit_options()
-        mesh = convert.fe_mesh(inp, displacement=self._displacement or None, scale=self._scale)
-        boundary = boundary_surface(mesh)
-        self._progress(0.3, "faces")
-        labels, names = partition(boundary, mesh, face_array=opts.face_array,
-                                  feature_angle=opts.feature_angle,
-                                  curvature_split=opts.curvature_split)
-        out = convert.boundary_polydata(mesh, boundary, labels, names)
-        convert.set_field(out.GetFieldData(), "partition", json.dumps(
-            {name: getattr(opts, name) for name in self.CARRIES}))
-        return out
 
 
 def _partition_options(pd):
@@ -489,45 +501,25 @@ def _label(face):
 # --------------------------------------------------------------------------------------
 # FitFaces
 # --------------------------------------------------------------------------------------
-class FitFaces(_Options, _Algorithm):
-    """Faces (polydata with ``face_id`` from :class:`BoundaryFaces`) -> fitted B-spline
-    faces, a ``vtkMultiBlockDataSet`` with one block per face named ``face_<id>``.
+class _Fitting:
+    """The fit of :class:`FitFaces` and :class:`Reconstruct`: faces polydata in, fitted
+    blocks out, this MPI piece's share of the faces."""
 
-    The faces are rebuilt from the polydata (:func:`convert.faces_from_polydata`) and
-    fitted by :func:`meshcad_vtk.core.model.fit_faces`, as the command line fits
-    them (edge curves first, each face fitted to its own). Each block is the face's
-    surface sampled over its trimmed domain (Samples per triangle edge) with point arrays
-    ``deviation`` and ``face_id``; its field data hold the B-spline, the status and
-    figures, and the face's mesh and loops (:data:`convert.BLOCK_FIELDS`), and the
-    multiblock's the edge curves, so that :class:`STEPWriter` builds the B-rep without
-    refitting. A face that fails is reported as a VTK error naming it and why; its block
-    then has no points.
-
-    Under MPI (UPDATE_NUMBER_OF_PIECES > 1) each piece fits every n-th face; the other
-    slots are left empty, and STEPWriter gathers them on rank 0.
-
-    Properties: Insertion, Level, Normals, Degree, Tolerance (0: automatic),
-    ControlPoints (0: grow to the tolerance), Smoothing, Samples (0: by face density),
-    Jobs (:data:`OPTIONS`).
-    """
-
-    CARRIES = ("insertion", "level", "normals", "degree", "tolerance", "control_points",
-               "smoothing", "samples", "jobs")
-
-    def __init__(self):
-        super().__init__(nInputPorts=1, inputType="vtkPolyData", nOutputPorts=1,
-                         outputType="vtkMultiBlockDataSet")
-        self._init_options()
-        self.model = None  # the last core Model (this process's faces)
-
-    def RequestData(self, request, in_info, out_info):
-        inp = vtkPolyData.GetData(in_info[0], 0)
+    def _fit_request(self, inp, out_info, *, faces=None):
+        """RequestData's course: ``faces`` (a callable making the faces polydata from
+        ``inp``, for Reconstruct) then the fit, into the output multiblock."""
         info = out_info.GetInformationObject(0)
         piece = info.Get(_SDDP.UPDATE_PIECE_NUMBER()) if info.Has(_SDDP.UPDATE_PIECE_NUMBER()) else 0
         pieces = (info.Get(_SDDP.UPDATE_NUMBER_OF_PIECES())
                   if info.Has(_SDDP.UPDATE_NUMBER_OF_PIECES()) else 1)
         self._progress(0.0, "faces")
-        ok, mb = self._call(self._fit, inp, int(piece), max(int(pieces), 1))
+        start = 0.0
+        if faces is not None:
+            ok, inp = self._call(faces, inp)
+            if not ok:
+                return 0
+            start = 0.1
+        ok, mb = self._call(self._fit, inp, int(piece), max(int(pieces), 1), start)
         if not ok:
             return 0
         _output(vtkMultiBlockDataSet, out_info).ShallowCopy(mb)
@@ -552,17 +544,19 @@ class FitFaces(_Options, _Algorithm):
             return 1
         return jobs
 
-    def _fit(self, inp, piece, pieces):
-        from ..core.model import fit_faces
+    def _fit(self, inp, piece, pieces, start=0.0):
+        from ..core.model import deal, fit_faces
 
         faces, mesh = convert.faces_from_polydata(inp)
         opts = self._fit_options(**_partition_options(inp))
         opts = opts.replace(jobs=self._jobs_here(opts.jobs))
-        kw = dict(progress=lambda f, text: self._progress(0.05 + 0.85 * f, text))
+        span = 0.9 - max(start, 0.05)
+        kw = dict(progress=lambda f, text: self._progress(max(start, 0.05) + span * f, text))
         ids = [f.id for f in faces]
         # Under MPI each rank fits its share, with the edge curves of the whole model, so
-        # that each face comes out as in one process.
-        share = range(piece, len(faces), pieces) if pieces > 1 else None
+        # that each face comes out as in one process; shares dealt by triangle count, the
+        # fit's cost.
+        share = deal([len(f.triangles) for f in faces], pieces)[piece] if pieces > 1 else None
         rec = fit_faces(faces, mesh, opts, share=share, **kw)
         self.model = rec
         for fr in rec.failed:
@@ -575,6 +569,72 @@ class FitFaces(_Options, _Algorithm):
             if block is not None:
                 convert.set_field(block.GetFieldData(), "rank", np.array([piece], dtype=np.int64))
         return mb
+
+
+
+class FitFaces(_Fitting, _Options, _Algorithm):
+    """Faces (polydata with ``face_id`` from :class:`BoundaryFaces`) -> fitted B-spline
+    faces, a ``vtkMultiBlockDataSet`` with one block per face named ``face_<id>``.
+
+    The faces are rebuilt from the polydata (:func:`convert.faces_from_polydata`) and
+    fitted by :func:`meshcad_vtk.core.model.fit_faces`, as the command line fits
+    them (edge curves first, each face fitted to its own). Each block is the face's
+    surface sampled over its trimmed domain (Samples per triangle edge) with point arrays
+    ``deviation`` and ``face_id``; its field data hold the B-spline, the status and
+    figures, and the face's mesh and loops (:data:`convert.BLOCK_FIELDS`), and the
+    multiblock's the edge curves, so that :class:`STEPWriter` builds the B-rep without
+    refitting. A face that fails is reported as a VTK error naming it and why; its block
+    then has no points.
+
+    Under MPI (UPDATE_NUMBER_OF_PIECES > 1) each piece fits its share of the faces,
+    dealt by size (:func:`~meshcad_vtk.core.model.deal`); the other slots are left
+    empty, and STEPWriter gathers them on rank 0.
+
+    Properties: Insertion, Level, Normals, Degree, Tolerance (0: automatic),
+    ControlPoints (0: grow to the tolerance), Smoothing, Samples (0: by face density),
+    Jobs (:data:`OPTIONS`).
+    """
+
+    CARRIES = ("insertion", "level", "normals", "degree", "tolerance", "control_points",
+               "smoothing", "samples", "jobs")
+
+    def __init__(self):
+        super().__init__(nInputPorts=1, inputType="vtkPolyData", nOutputPorts=1,
+                         outputType="vtkMultiBlockDataSet")
+        self._init_options()
+        self.model = None  # the last core Model (this process's faces)
+
+    def RequestData(self, request, in_info, out_info):
+        return self._fit_request(vtkPolyData.GetData(in_info[0], 0), out_info)
+
+
+# --------------------------------------------------------------------------------------
+# Reconstruct: the whole job in one filter
+# --------------------------------------------------------------------------------------
+class Reconstruct(_Fitting, _Faces, _Options, _Displacement, _Algorithm):
+    """FE result (any ``vtkDataSet``: FEReader's output, or another reader's with its
+    displacement) -> fitted B-spline faces, in one filter: :class:`BoundaryFaces` then
+    :class:`FitFaces` with the same code, so its output is theirs chained, block for
+    block (a test holds it), and :class:`STEPWriter` writes it.
+
+    Properties: every option of the two (:data:`OPTIONS`: FaceArray, FeatureAngle,
+    CurvatureSplit, Insertion, Level, Normals, Degree, Tolerance, ControlPoints,
+    Smoothing, Samples, Jobs), Displacement and Scale.
+    """
+
+    CARRIES = BoundaryFaces.CARRIES + FitFaces.CARRIES
+
+    def __init__(self):
+        super().__init__(nInputPorts=1, inputType="vtkDataSet", nOutputPorts=1,
+                         outputType="vtkMultiBlockDataSet")
+        self._init_options()
+        self._displacement = ""
+        self._scale = 1.0
+        self.model = None  # the last core Model (this process's faces)
+
+    def RequestData(self, request, in_info, out_info):
+        return self._fit_request(vtkDataSet.GetData(in_info[0], 0), out_info,
+                                 faces=lambda inp: self._faces(inp, share=0.1))
 
 
 # --------------------------------------------------------------------------------------
@@ -678,8 +738,6 @@ class STEPWriter(_Algorithm):
         self._schema = "ap214"
         self._units = "mm"
         self._written = None
-        self.model = None  # the core Model rebuilt from the blocks
-        self.brep = None  # and its B-rep (meshcad_vtk.cad.brep.BRep)
 
     def SetFileName(self, name):
         name = os.fspath(name) if isinstance(name, os.PathLike) else name
@@ -709,8 +767,9 @@ class STEPWriter(_Algorithm):
         return int(self._written["faces"]) if self._written else 0
 
     def GetResult(self):
-        """The last write's ``{"faces", "max_edge_tolerance"}`` (None before a write, and
-        on ranks other than 0)."""
+        """The last write's ``{"faces", "max_edge_tolerance", "valid", "solids",
+        "shells", "volume"}`` (None before a write, and on ranks other than 0). The model
+        and its B-rep are not kept: a GUI session holds the writer after it wrote."""
         return dict(self._written) if self._written else None
 
     def RequestUpdateExtent(self, request, in_info, out_info):
@@ -756,7 +815,6 @@ class STEPWriter(_Algorithm):
         ok, rec = self._call(convert.model_from_blocks, mb)
         if not ok:
             return 0
-        self.model = rec
         failed_before = {fr.id for fr in rec.failed}
         if len(failed_before) == len(rec.faces):
             self._error("no face was fitted, so there is no B-rep to write.")
@@ -764,10 +822,10 @@ class STEPWriter(_Algorithm):
         self._progress(0.1, "B-rep")
         from ..cad.model import build_brep, write_step  # OCCT only when writing
 
-        ok, brep = self._call(build_brep, rec)
+        progress = lambda f, text: self._progress(0.1 + 0.7 * f, text)  # noqa: E731
+        ok, brep = self._call(build_brep, rec, progress=progress)
         if not ok:
             return 0
-        self.brep = brep
         for fr in rec.faces:
             if fr.status == "failed" and fr.id not in failed_before:
                 what = "is left out" if not fr.ok else "is kept, but the model is not valid"
@@ -778,11 +836,11 @@ class STEPWriter(_Algorithm):
                               units=self._units)
         if not ok:
             return 0
-        self._written = step
+        self._written = {**step, "valid": bool(brep.valid), "solids": brep.solids,
+                         "shells": brep.shells, "volume": brep.volume}
         self._status = 1
         self._progress(1.0)
         return 1
-
 
     def _write_morph(self, mb):
         """MorphCAD's multiblock: its shape, written as it is, with its face names."""

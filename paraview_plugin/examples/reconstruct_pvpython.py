@@ -5,11 +5,12 @@
     pvbatch  reconstruct_pvpython.py INPUT OUT.step
     mpirun -np 2 pvbatch reconstruct_pvpython.py INPUT OUT.step
 
-The pipeline is built from the plugin's proxies (MeshcadFEReader, MeshcadBoundaryFaces,
-MeshcadFitFaces) and written by File > Save Data's route, ``SaveData`` with the
-``STEP (meshcad)`` writer. Under MPI the script runs on rank 0 (pvbatch's client) and the
-proxies run on every rank. Last line printed: a JSON summary (faces, per-face deviation,
-ranks) that tests read.
+The pipeline is built from the plugin's proxies (MeshcadFEReader, then MeshcadReconstruct,
+the whole job in one filter; ``--stages`` chains MeshcadBoundaryFaces and MeshcadFitFaces
+instead) and written by File > Save Data's route, ``SaveData`` with the ``STEP (meshcad)``
+writer. Under MPI the script runs on rank 0 (pvbatch's client) and the proxies run on
+every rank. Last line printed: a JSON summary (faces, per-face fit and chordal
+deviation, ranks) that tests read.
 """
 
 import argparse
@@ -21,7 +22,7 @@ from paraview import servermanager, simple
 from paraview.simple import LoadPlugin, SaveData
 
 #: The plugin's proxies, by their paraview.simple names.
-PROXIES = ("MeshcadFEReader", "MeshcadBoundaryFaces", "MeshcadFitFaces")
+PROXIES = ("MeshcadFEReader", "MeshcadReconstruct", "MeshcadBoundaryFaces", "MeshcadFitFaces")
 
 
 def _plugin_path(given):
@@ -75,11 +76,16 @@ def _summary(fit, out):
     data = servermanager.Fetch(fit)
     faces = []
     for name, block in _blocks(data):
-        dev = block.GetPointData().GetArray("deviation")
-        rng = dev.GetRange() if dev is not None and dev.GetNumberOfTuples() else (None, None)
+        top = {}
+        for array in ("fit_deviation", "chordal_deviation"):
+            dev = block.GetPointData().GetArray(array)
+            top[array] = dev.GetRange()[1] if dev is not None and dev.GetNumberOfTuples() else None
         rank = _field(block, "rank")
+        tri = block.GetFieldData().GetArray("face_triangles")
         faces.append({"name": name, "points": block.GetNumberOfPoints(),
-                      "max_deviation": rng[1], "status": _field(block, "status"),
+                      "triangles": 0 if tri is None else tri.GetNumberOfTuples(),
+                      "max_fit_deviation": top["fit_deviation"],
+                      "max_deviation": top["chordal_deviation"], "status": _field(block, "status"),
                       "rank": None if rank is None else int(rank)})
     pm = servermanager.vtkProcessModule.GetProcessModule()
     return {"output": out, "faces": len(faces), "blocks": faces,
@@ -93,15 +99,19 @@ def main(argv=None):
     p.add_argument("--displacement", help="point field to apply (default: detected)")
     p.add_argument("--scale", type=float, default=1.0, help="displacement scale (default 1)")
     p.add_argument("--plugin", help="meshcad_plugin.py (default: found on PV_PLUGIN_PATH)")
+    p.add_argument("--stages", action="store_true",
+                   help="Boundary Faces then Fit Faces instead of Reconstruct (the same result)")
     args = p.parse_args(argv)
 
-    fe_reader, boundary_faces, fit_faces = _proxies(args.plugin)
+    fe_reader, reconstruct, boundary_faces, fit_faces = _proxies(args.plugin)
     reader = fe_reader(FileName=os.path.abspath(args.input))
     if args.displacement:
         reader.Displacement = args.displacement
     reader.Scale = args.scale
-    faces = boundary_faces(Input=reader)
-    fit = fit_faces(Input=faces)
+    if args.stages:
+        fit = fit_faces(Input=boundary_faces(Input=reader))
+    else:
+        fit = reconstruct(Input=reader)
     fit.UpdatePipeline()
     SaveData(os.path.abspath(args.output), proxy=fit)
     if not os.path.isfile(args.output):

@@ -33,8 +33,9 @@ class Deviation:
     mrms : float
         max(d_RMS(S', S), d_RMS(S, S')) against the facets (eq. 43; chordal).
     max_dist : float
-        Two-sided Hausdorff distance to the facets (over the quadrature and vertex
-        samples; chordal).
+        Two-sided Hausdorff distance to the facets, the largest of
+        :func:`lattice_deviation`'s samples (chordal): the figure a view of those
+        samples shows as its range.
     rms_to_surface, rms_to_mesh : float
         The two one-sided RMS figures.
     diagonal : float
@@ -117,30 +118,6 @@ def lattice(n):
     return np.column_stack([1 - a.sum(1), a[:, 0], a[:, 1]])
 
 
-def _edge_lattice(triangles, tuv, n, periodic=(False, False)):
-    """(u, v) of every mesh vertex and of n - 1 points inside every edge, each once.
-
-    ``tuv`` (m, 3, 2) is per-triangle (unwrapped across a periodic seam); an edge takes
-    its first triangle's corners.
-    """
-    a = triangles.ravel()
-    b = triangles[:, [1, 2, 0]].ravel()
-    ua = tuv.reshape(-1, 2)
-    ub = tuv[:, [1, 2, 0]].reshape(-1, 2)
-    key = np.minimum(a, b) * (int(triangles.max()) + 1) + np.maximum(a, b)
-    _, first = np.unique(key, return_index=True)
-    _, vfirst = np.unique(a, return_index=True)
-    out = [ua[vfirst]]
-    if n > 1:
-        f = (np.arange(1, n) / n)[None, :, None]
-        a0, step = ua[first], ub[first] - ua[first]
-        for axis in (0, 1):
-            if periodic[axis]:
-                step[:, axis] -= np.round(step[:, axis])  # each edge the short way round
-        out.append((a0[:, None] + step[:, None] * f).reshape(-1, 2))
-    return np.concatenate(out)
-
-
 def pole_triangles(tri_uv, periodic_u):
     """Triangles whose corners go once around a periodic u (their wrapped steps in u add
     up to a whole turn): they contain a pole of a sphere base, and no (u, v) triangle
@@ -150,6 +127,72 @@ def pole_triangles(tri_uv, periodic_u):
     du = np.diff(tri_uv[:, [0, 1, 2, 0], 0], axis=1)
     du -= np.round(du)
     return np.abs(np.round(du.sum(axis=1))) >= 1
+
+
+def view_split(m):
+    """Default lattice order for a face of m triangles: 4, fewer on faces denser than
+    2500 triangles (about 40,000 sub-triangles a face, at least 1). Both the deviation's
+    max and the sampled view use it, so the two agree."""
+    return int(np.clip(np.floor(np.sqrt(40000.0 / max(m, 1))), 1, 4))
+
+
+@dataclass
+class LatticeSamples:
+    """A face's surface sampled on the order-n lattice of every facet (:func:`lattice`).
+
+    Attributes
+    ----------
+    uv : (t * q, 2) float
+        The lattice points mapped to (u, v) through the facets' corner parameters.
+    points : (t * q, 3) float
+        The samples on the surface: ``S(uv)``, or on a closed face (and inside a pole's
+        facets) the facet's lattice point projected onto the surface.
+    chordal : (t * q,) float
+        At each sample the larger of the surface's distance to the facets and the
+        facet lattice point's distance to the surface: the fit's error plus the mesh's
+        chordal error.
+    fit : (t * q,) float
+        The FE nodes' distances to the surface, interpolated over the facet linearly. The
+        nodes lie on the true surface, so this is the fit's own error; its max is the
+        nodes' max, since the facets' corners are lattice points.
+    """
+
+    uv: np.ndarray
+    points: np.ndarray
+    chordal: np.ndarray
+    fit: np.ndarray
+
+
+def lattice_deviation(surface, points, triangles, uv, node_distance, n, *, closed=False):
+    """:class:`LatticeSamples` of a fitted face at lattice order n (vectorised).
+
+    ``uv`` (n, 2) are the nodes' parameters on the surface and ``node_distance`` (n,)
+    their distances to it. ``closed`` (a face with no border, on a sphere or torus
+    base): the (u, v) triangles near a pole are no image of the facets, so every sample
+    is the projection of its facet point, which tiles the surface with no crack.
+    """
+    lat = lattice(n)
+    periodic_u, periodic_v = (bool(x) for x in surface.periodic)
+    tuv = unwrap_periodic(uv[triangles], periodic_u, periodic_v)
+    q_uv = np.einsum("rk,mkc->mrc", lat, tuv).reshape(-1, 2)
+    flat = np.einsum("rk,mkc->mrc", lat, points[triangles]).reshape(-1, 3)
+    pole = np.repeat(pole_triangles(tuv, periodic_u), len(lat))
+    foot = np.empty_like(flat)
+    _, _, foot[~pole] = surface.project(flat[~pole], u0=q_uv[~pole, 0], v0=q_uv[~pole, 1],
+                                        iterations=20)
+    if pole.any():
+        # Around a pole: from the nearest samples of a parameter grid instead.
+        _, _, foot[pole] = surface.project(flat[pole])
+    to_surface = np.linalg.norm(flat - foot, axis=1)
+    if closed:
+        samples, chordal = foot, to_surface
+    else:
+        samples = surface.evaluate(q_uv[:, 0], q_uv[:, 1])
+        samples[pole] = foot[pole]
+        to_mesh, *_ = TriangleMesh(points, triangles).closest(samples)
+        chordal = np.maximum(to_surface, to_mesh)
+    fit = np.einsum("rk,mk->mr", lat, np.asarray(node_distance, float)[triangles]).ravel()
+    return LatticeSamples(uv=q_uv, points=samples, chordal=chordal, fit=fit)
 
 
 def surface_distance(surface, points, *, uv=None):
@@ -162,7 +205,8 @@ def surface_distance(surface, points, *, uv=None):
     return np.linalg.norm(points - closest, axis=1)
 
 
-def deviation(surface, points, triangles, *, uv=None, samples=3, diagonal=None):
+def deviation(surface, points, triangles, *, uv=None, samples=3, diagonal=None,
+              lattice_order=None, closed=False):
     """Two-sided deviation between ``surface`` and the triangulated face.
 
     Parameters
@@ -179,6 +223,11 @@ def deviation(surface, points, triangles, *, uv=None, samples=3, diagonal=None):
         Each triangle is split ``samples x samples`` for the area integrals.
     diagonal : float, optional
         Scale for the relative figures; default the points' bounding-box diagonal.
+    lattice_order : int, optional
+        Order of the lattice the max is taken over (:func:`lattice_deviation`); default
+        :func:`view_split`, the sampled view's, so the view's range is this max.
+    closed : bool
+        The face has no border (see :func:`lattice_deviation`).
 
     Returns
     -------
@@ -224,7 +273,6 @@ def deviation(surface, points, triangles, *, uv=None, samples=3, diagonal=None):
     tot = max(w_q.sum(), 1e-300)
     rms_to_surface = float(np.sqrt(np.sum(w_q * d_q ** 2) / tot))
     mean_to_surface = float(np.sum(w_q * d_q) / tot)
-    max_to_surface = float(max(d_q.max(), d_v.max()))
 
     # Surface -> mesh: the trimmed surface sampled over the mesh's image in (u, v),
     # weighted by the surface's own area element |Su x Sv| du dv.
@@ -241,20 +289,18 @@ def deviation(surface, points, triangles, *, uv=None, samples=3, diagonal=None):
         w_s = np.concatenate([w_s, w_q[pole]])
     mesh = TriangleMesh(points, triangles)
     d_s, *_ = mesh.closest(s_pts)
-    # The surface along the triangles' edges, for the max: the vertices and each edge's
-    # inner lattice points, once per edge (not once per triangle).
-    e_uv = _edge_lattice(triangles, tuv, samples, (periodic_u, periodic_v))
-    d_e, *_ = mesh.closest(surface.evaluate(e_uv[:, 0], e_uv[:, 1]))
     tot_s = max(w_s.sum(), 1e-300)
     rms_to_mesh = float(np.sqrt(np.sum(w_s * d_s ** 2) / tot_s))
     mean_to_mesh = float(np.sum(w_s * d_s) / tot_s)
-    max_to_mesh = float(max(d_s.max(), d_e.max()))
 
     fit_mean, fit_rms, fit_max = node_figures(d_v, points, triangles)
+    # The max both ways over the lattice the sampled view shows (the vertices included).
+    order = view_split(len(triangles)) if lattice_order is None else int(lattice_order)
+    grid = lattice_deviation(surface, points, triangles, uv, d_v, order, closed=closed)
     return Deviation(
         mean_dist=max(mean_to_surface, mean_to_mesh),
         mrms=max(rms_to_surface, rms_to_mesh),
-        max_dist=max(max_to_surface, max_to_mesh),
+        max_dist=float(grid.chordal.max()),
         rms_to_surface=rms_to_surface,
         rms_to_mesh=rms_to_mesh,
         diagonal=float(diagonal),
