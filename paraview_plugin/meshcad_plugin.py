@@ -106,6 +106,9 @@ def _panel(*groups):
             if xmls:
                 props[re.search(r'name="([^"]+)"', xmls[0]).group(1)] = (method, fn)
         order = [name for _, names in groups for name in names]
+        # Information-only properties have no widget: after the rest, in name order.
+        order += sorted(n for n, (_, fn) in props.items() if n not in order
+                        and 'information_only="1"' in _undecorated(fn)._pvsm_property_xmls[0])
         if sorted(order) != sorted(props):
             raise RuntimeError(f"{cls.__name__}: the panel must place each of "
                                f"{sorted(props)} once, got {order}.")
@@ -206,11 +209,12 @@ def _option_property(cls, name):
     setter.__name__ = method
     visibility = {"panel_visibility": "advanced"} if o.advanced else {}
     if o.kind == "name":
+        # A list the filter makes (tags first, natural order), not ParaView's array list:
+        # that one sorts cell_set:face_10 before gmsh:physical and flags (auto) missing.
         fn = _doc(f"{o.help} {AUTO}: {o.auto}.")(setter)
-        fn = smdomain.xml(f'<ArrayListDomain name="array_list" attribute_type="Scalars" '
-                          f'input_domain_name="cell_arrays" none_string="{AUTO}">'
-                          f'<RequiredProperties><Property name="Input" function="Input"/>'
-                          f'</RequiredProperties></ArrayListDomain>')(fn)
+        fn = smdomain.xml(f'<StringListDomain name="list"><RequiredProperties>'
+                          f'<Property name="{o.vtk_name}Info" function="StringInfo"/>'
+                          f'</RequiredProperties></StringListDomain>')(fn)
         return smproperty.stringvector(name=o.vtk_name, default_values=AUTO, **visibility)(fn)
     fn = _help(name)(setter)
     if o.kind == "choice":
@@ -238,8 +242,22 @@ def _options(*names):
         for name in names:
             fn = _option_property(cls, name)
             setattr(cls, fn.__name__, fn)
+            if _OPT[name].kind == "name":
+                info = _choices_info(cls, _OPT[name].vtk_name)
+                setattr(cls, info.__name__, info)
         return obj
     return wrap
+
+
+def _choices_info(cls, prop):
+    """The information-only property ``<prop>Info``: (auto), then the filter's
+    ``Get<prop>Choices()``, refreshed by ParaView after each pipeline pass."""
+    def getter(self):
+        return [AUTO] + list(getattr(super(cls, self), f"Get{prop}Choices")())
+
+    getter.__name__ = f"Get{prop}Info"
+    return smproperty.stringvector(name=f"{prop}Info", command=getter.__name__,
+                                   information_only="1")(getter)
 
 
 def _staged(*names, first=(), last=()):

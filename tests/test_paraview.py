@@ -88,7 +88,12 @@ for t in out["timesteps"]:
 out["xmax_by_time"] = [bounds[t][1] for t in out["timesteps"]]
 faces = simple.MeshcadBoundaryFaces(Input=reader)
 faces.UpdatePipeline(out["timesteps"][-1])
-out["face_array_list"] = strings(faces, "FaceArray", "array_list")
+out["face_array_list"] = strings(faces, "FaceArray", "list")
+# A tagged mesh, read before the filter is made (as in the GUI: Apply, then the filter).
+bracket = simple.MeshcadFEReader(FileName=sys.argv[3])
+bracket.UpdatePipeline()
+out["bracket_face_arrays"] = strings(simple.MeshcadBoundaryFaces(Input=bracket), "FaceArray",
+                                     "list")
 out["displacement_array_list"] = strings(faces, "Displacement", "array_list")
 fit = simple.MeshcadFitFaces(Input=faces)
 fit.UpdatePipeline(out["timesteps"][-1])
@@ -98,7 +103,7 @@ for p in (reader, faces, simple.MeshcadWaltonRefine(Input=faces), fit,
     name = p.GetXMLName()
     out["defaults"][name] = {k: p.GetPropertyValue(k) for k in p.ListProperties()
                              if k not in ("Input", "FileName", "TimestepValues",
-                                          "PointFieldInfo", "ReloadPythonModule")}
+                                          "PointFieldInfo", "FaceArrayInfo")}
 for k, v in out["defaults"].items():
     for kk, vv in v.items():
         if not isinstance(vv, (str, int, float, type(None))):
@@ -142,7 +147,8 @@ it.SetProxy(proxy)
 order = []
 it.Begin()
 while not it.IsAtEnd():
-    order.append(it.GetKey())
+    if not it.GetProperty().GetInformationOnly():  # no widget
+        order.append(it.GetKey())
     it.Next()
 groups = [(proxy.GetPropertyGroup(i).GetXMLLabel(),
            [proxy.GetPropertyGroup(i).GetProperty(k).GetXMLName()
@@ -331,7 +337,7 @@ def probe(pv_prefix, tmp_path_factory):
     script = folder / "probe.py"
     script.write_text(XML_PROBE)
     res, sec = run_in_env(pv_prefix, ["pvpython", script, pv_prefix / "plugins" / "meshcad_plugin.py",
-                                      series])
+                                      series, BRACKET])
     assert res.returncode == 0, res.stderr[-4000:]
     line = [ln for ln in res.stdout.splitlines() if ln.startswith("PROBE ")]
     assert line, res.stdout[-2000:] + res.stderr[-2000:]
@@ -366,9 +372,13 @@ def test_panel_xml_lays_the_panels_out_in_workflow_order(probe):
     from meshcad_vtk.core.options import OPTIONS
 
     px = probe["proxies"]
-    assert list(px["MeshcadReconstruct"]["properties"]) == RECONSTRUCT_PANEL
-    assert list(px["MeshcadFitFaces"]["properties"]) == ["Input"] + RECONSTRUCT_PANEL[6:]
-    assert list(px["MeshcadBoundaryFaces"]["properties"]) == RECONSTRUCT_PANEL[:6]
+
+    def shown(proxy):  # the properties with a widget, in XML order
+        return [n for n, d in px[proxy]["properties"].items() if not d["info"]]
+
+    assert shown("MeshcadReconstruct") == RECONSTRUCT_PANEL
+    assert shown("MeshcadFitFaces") == ["Input"] + RECONSTRUCT_PANEL[6:]
+    assert shown("MeshcadBoundaryFaces") == RECONSTRUCT_PANEL[:6]
     assert list(px["MeshcadFEReader"]["properties"])[:3] == ["FileName", "Displacement", "Scale"]
     assert probe["groups"]["MeshcadReconstruct"] == RECONSTRUCT_GROUPS
     # Behind the gear: the options the library calls advanced, and only those.
@@ -426,7 +436,12 @@ def test_panel_xml_filters(probe):
     bf = px["MeshcadBoundaryFaces"]["properties"]
     assert bf["Input"]["domains"]["DataTypeDomain"]["composite_data_supported"] == "0"
     assert bf["Input"]["input_arrays"] == ["cell_arrays", "vector_point_arrays"]
-    assert bf["FaceArray"]["domains"]["ArrayListDomain"]["none_string"] == "(auto)"
+    # The face arrays as the filter lists them: tags first, then the sets in natural
+    # order (ParaView's own array list sorted cell_set:face_10 before gmsh:physical).
+    assert bf["FaceArray"]["domains"]["StringListDomain"]["name"] == "list"
+    assert bf["FaceArrayInfo"]["info"] == "1"
+    sets = [f"cell_set:face_{i}" for i in range(1, 15)] + ["cell_set:solid"]
+    assert probe["bracket_face_arrays"] == ["(auto)", "gmsh:physical", "gmsh:geometrical"] + sets
     # The displacement is picked from the input's 3-component point arrays.
     dom = bf["Displacement"]["domains"]["ArrayListDomain"]
     assert dom["input_domain_name"] == "vector_point_arrays" and dom["none_string"] == "(auto)"

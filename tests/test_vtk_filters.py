@@ -646,3 +646,25 @@ def test_the_writers_step_header_names_meshcad_and_the_input(run):
         assert f"'B-rep fitted by meshcad {__version__} from {source}'" in header
         assert f"FILE_NAME('{source}'" in header and f"'meshcad {__version__}'" in header
         assert "'Author'" not in header and "('Open CASCADE')" not in header
+
+
+def test_face_array_choices_put_tags_first_in_natural_order():
+    """What the panel's Face Array list offers: gmsh's tags, other integer arrays, then
+    the cell sets, face_2 before face_10; float arrays are no face ids."""
+    reader = FEReader()
+    reader.SetFileName(MSH)
+    reader.Update()
+    bf = BoundaryFaces()
+    bf.SetInputConnection(reader.GetOutputPort())
+    bf.UpdateInformation()
+    sets = [f"cell_set:face_{i}" for i in range(1, 15)] + ["cell_set:solid"]
+    assert bf.GetFaceArrayChoices() == ["gmsh:physical", "gmsh:geometrical"] + sets
+    from vtkmodules.vtkCommonDataModel import vtkPolyData
+
+    pd = vtkPolyData()
+    for name, values in (("face_10", np.arange(3)), ("face_2", np.arange(3)),
+                         ("T", np.zeros(3)), ("gmsh:geometrical", np.arange(3))):
+        arr = convert._vtk_array(values, name)
+        pd.GetCellData().AddArray(arr)
+    assert convert.face_array_choices(pd) == ["gmsh:geometrical", "face_2", "face_10"]
+    assert convert.face_array_choices(None) == []

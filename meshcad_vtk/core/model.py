@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 import time
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -187,14 +187,18 @@ class Model:
                 continue
             f, s = fr.face, fr.surface
             n = samples if samples is not None else view_split(len(f.triangles))
-            uv = s.fit_report.uv[: len(f.points)]
-            if distances and fr.deviation is not None:
-                node = fr.deviation.point_deviation
+            dev = fr.deviation
+            cached = getattr(dev, "lattice", None)
+            if cached is not None and cached.order == n:
+                grid = cached  # the fit's own figures were taken over these samples
             else:
-                node = np.zeros(len(f.points))
-            grid = lattice_deviation(s, f.points, f.triangles, uv, node, n, closed=f.closed)
+                uv = s.fit_report.uv[: len(f.points)]
+                node = dev.point_deviation if distances and dev is not None else \
+                    np.zeros(len(f.points))
+                grid = lattice_deviation(s, f.points, f.triangles, uv, node, n, closed=f.closed)
             if not distances:
-                grid.chordal[:] = 0.0
+                grid = replace(grid, chordal=np.zeros_like(grid.chordal),
+                               fit=np.zeros_like(grid.fit))
             sub = _lattice_triangles(n)
             m = len(f.triangles)
             per = len(grid.points) // max(m, 1)
@@ -377,8 +381,6 @@ BASES = ("plane", "cylinder", "harmonic", "annulus", "bend")
 
 def _extended(face, extension):
     """The face with the extension's points and triangles appended (its own first)."""
-    from dataclasses import replace
-
     pts, tri, gidx = extension
     return replace(face, points=np.concatenate([face.points, pts]),
                    triangles=np.concatenate([face.triangles, tri]),

@@ -595,6 +595,38 @@ def boundary_polydata(mesh, boundary, labels, names):
     return out
 
 
+#: Cell arrays a face array is usually one of, first in the list a panel offers.
+TAG_ARRAYS = ("gmsh:physical", "gmsh:geometrical")
+
+
+def _natural(name):
+    """Sort key: digit runs as numbers, so face_2 comes before face_10."""
+    import re
+
+    return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", name)]
+
+
+def face_array_choices(dataset):
+    """The dataset's cell arrays that can hold a face id (one integer component), in the
+    order a user looks for them: gmsh's tags, other arrays (a face_id), then the cell
+    sets (``cell_set:NAME``), each group in natural order. [] for no dataset."""
+    if dataset is None or not hasattr(dataset, "GetCellData"):
+        return []
+    cd = dataset.GetCellData()
+    names = []
+    for i in range(cd.GetNumberOfArrays()):
+        a = cd.GetArray(i)
+        if a is None or a.GetNumberOfComponents() != 1 or not a.GetName():
+            continue
+        if a.GetDataTypeAsString() in ("float", "double"):
+            continue
+        names.append(a.GetName())
+    tags = [n for n in TAG_ARRAYS if n in names]
+    sets = sorted((n for n in names if n.startswith(CELL_SET_PREFIX)), key=_natural)
+    other = sorted((n for n in names if n not in tags and n not in sets), key=_natural)
+    return tags + other + sets
+
+
 def faces_from_polydata(pd, *, face_array="face_id"):
     """Rebuild the core faces from a polydata with a face-id cell array.
 
@@ -985,7 +1017,7 @@ def model_from_blocks(mb):
 
 __all__ = ["polydata", "point_cloud", "multiblock", "unstructured_grid", "fe_mesh", "is_dataset",
            "boundary_polydata", "faces_from_polydata", "fit_blocks",
-           "model_from_blocks", "field_dict", "SurfaceMesh", "BLOCK_FIELDS",
+           "model_from_blocks", "field_dict", "face_array_choices", "SurfaceMesh", "BLOCK_FIELDS",
            "MESHIO_TO_VTK", "VOLUME_CELLS", "SURFACE_CELLS"]
 
 

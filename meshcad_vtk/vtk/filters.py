@@ -375,11 +375,23 @@ PARTITION_OPTIONS = ("face_array", "feature_angle", "curvature_split")
 class _Faces:
     """The faces of :class:`BoundaryFaces` and :class:`Reconstruct`."""
 
+    def RequestInformation(self, request, in_info, out_info):
+        # The input's candidate face arrays, for a panel's list (FaceArray).
+        self._face_array_choices = convert.face_array_choices(vtkDataSet.GetData(in_info[0], 0))
+        return 1
+
+    def GetFaceArrayChoices(self):
+        """The input's cell arrays that can hold a face id, tags first, in natural order
+        (:func:`convert.face_array_choices`), as of the last pipeline information pass."""
+        return list(getattr(self, "_face_array_choices", []))
+
     def _faces(self, inp, *, share=1.0):
         """The input's boundary split into faces, as polydata; progress up to ``share``."""
         from ..core.topology.boundary import boundary_surface
         from ..core.topology.faces import partition
 
+        # Again here: information ran before the input's first data existed.
+        self._face_array_choices = convert.face_array_choices(inp)
         opts = self._fit_options()
         mesh = convert.fe_mesh(inp, displacement=self._displacement or None, scale=self._scale)
         boundary = boundary_surface(mesh)

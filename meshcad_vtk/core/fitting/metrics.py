@@ -48,6 +48,9 @@ class Deviation:
     volume_change : float
         The signed volume between the facets and the surface, positive where the surface
         lies outside (on the side of the facets' normals).
+    lattice : LatticeSamples or None
+        The samples the max was taken over, kept for the sampled view (which shows
+        them: :meth:`~meshcad_vtk.core.model.Model.sampled`).
     """
 
     mean_dist: float
@@ -61,6 +64,7 @@ class Deviation:
     fit_mrms: float = 0.0
     fit_max_dist: float = 0.0
     volume_change: float = 0.0
+    lattice: object = None
 
     @property
     def relative(self):
@@ -155,12 +159,15 @@ class LatticeSamples:
         The FE nodes' distances to the surface, interpolated over the facet linearly. The
         nodes lie on the true surface, so this is the fit's own error; its max is the
         nodes' max, since the facets' corners are lattice points.
+    order : int
+        The lattice's order n.
     """
 
     uv: np.ndarray
     points: np.ndarray
     chordal: np.ndarray
     fit: np.ndarray
+    order: int = 1
 
 
 def lattice_deviation(surface, points, triangles, uv, node_distance, n, *, closed=False):
@@ -192,7 +199,7 @@ def lattice_deviation(surface, points, triangles, uv, node_distance, n, *, close
         to_mesh, *_ = TriangleMesh(points, triangles).closest(samples)
         chordal = np.maximum(to_surface, to_mesh)
     fit = np.einsum("rk,mk->mr", lat, np.asarray(node_distance, float)[triangles]).ravel()
-    return LatticeSamples(uv=q_uv, points=samples, chordal=chordal, fit=fit)
+    return LatticeSamples(uv=q_uv, points=samples, chordal=chordal, fit=fit, order=int(n))
 
 
 def surface_distance(surface, points, *, uv=None):
@@ -306,5 +313,5 @@ def deviation(surface, points, triangles, *, uv=None, samples=3, diagonal=None,
         diagonal=float(diagonal),
         point_deviation=d_v,
         fit_mean_dist=fit_mean, fit_mrms=fit_rms, fit_max_dist=fit_max,
-        volume_change=volume_change,
+        volume_change=volume_change, lattice=grid,
     )
