@@ -153,6 +153,36 @@ _BOUNDARY_DISPLACEMENT = (
     "deformed (the meshcad reader's output is).")
 
 
+def _deforms(doc):
+    """Class decorator: the Displacement and Scale properties of a proxy that takes an FE
+    dataset (``doc``: Displacement's help), forwarding to the filter's setters. Put it
+    under :func:`_panel`."""
+    def wrap(obj):
+        cls = _undecorated(obj)
+
+        def SetDisplacement(self, name):
+            return super(cls, self).SetDisplacement(_auto(_text(name)))
+
+        def SetScale(self, scale):
+            return super(cls, self).SetScale(scale)
+
+        cls.SetDisplacement = _input_displacement(doc)(SetDisplacement)
+        cls.SetScale = _scale_property(SetScale)
+        return obj
+    return wrap
+
+
+def _mesh_input(obj):
+    """Class decorator: the Input of a filter that takes a (non-composite) FE dataset,
+    with its cell arrays and 3-component point arrays as domains."""
+    obj = smdomain.xml('<InputArrayDomain name="vector_point_arrays" attribute_type="point" '
+                       'number_of_components="3" optional="1"/>')(obj)
+    obj = smdomain.xml('<InputArrayDomain name="cell_arrays" attribute_type="cell" '
+                       'number_of_components="1" optional="1"/>')(obj)
+    obj = smdomain.datatype(dataTypes=["vtkDataSet"], composite_data_supported=False)(obj)
+    return smproperty.input(name="Input", port_index=0)(obj)
+
+
 def _scale_property(fn):
     fn = _doc("Factor on the displacement field (> 0).")(fn)
     fn = smdomain.doublerange(min=0.0)(fn)
@@ -332,20 +362,10 @@ _FIT = _POINTS + ("degree", "tolerance", "control_points", "smoothing", "samples
             "chordal_deviation adds the mesh's own chordal error), with cell arrays "
             "status, tolerance and fit_to_tolerance to threshold on. Save it as STEP "
             "with File > Save Data. The same as Boundary Faces then Fit Faces.")
-@smproperty.input(name="Input", port_index=0)
-@smdomain.datatype(dataTypes=["vtkDataSet"], composite_data_supported=False)
-@smdomain.xml('<InputArrayDomain name="cell_arrays" attribute_type="cell" '
-              'number_of_components="1" optional="1"/>')
-@smdomain.xml('<InputArrayDomain name="vector_point_arrays" attribute_type="point" '
-              'number_of_components="3" optional="1"/>')
+@_mesh_input
+@_deforms(_BOUNDARY_DISPLACEMENT)
 class MeshcadReconstruct(_filters.Reconstruct):
-    @_input_displacement(_BOUNDARY_DISPLACEMENT)
-    def SetDisplacement(self, name):
-        return super().SetDisplacement(_auto(_text(name)))
-
-    @_scale_property
-    def SetScale(self, scale):
-        return super().SetScale(scale)
+    pass
 
 
 @smproxy.filter(name="MeshcadBoundaryFaces", label="Meshcad Boundary Faces", support_reload=False)
@@ -356,20 +376,10 @@ class MeshcadReconstruct(_filters.Reconstruct):
             "Output: the boundary triangles with the cell array face_id. Faces come from "
             "tags (gmsh, Abaqus sets, a face-id array) when the mesh has them, else from "
             "the feature angle, then a split where the curvature jumps.")
-@smproperty.input(name="Input", port_index=0)
-@smdomain.datatype(dataTypes=["vtkDataSet"], composite_data_supported=False)
-@smdomain.xml('<InputArrayDomain name="cell_arrays" attribute_type="cell" '
-              'number_of_components="1" optional="1"/>')
-@smdomain.xml('<InputArrayDomain name="vector_point_arrays" attribute_type="point" '
-              'number_of_components="3" optional="1"/>')
+@_mesh_input
+@_deforms(_BOUNDARY_DISPLACEMENT)
 class MeshcadBoundaryFaces(_filters.BoundaryFaces):
-    @_input_displacement(_BOUNDARY_DISPLACEMENT)
-    def SetDisplacement(self, name):
-        return super().SetDisplacement(_auto(_text(name)))
-
-    @_scale_property
-    def SetScale(self, scale):
-        return super().SetScale(scale)
+    pass
 
 
 @smproxy.filter(name="MeshcadWaltonRefine", label="Meshcad Walton Refine", support_reload=False)
@@ -410,10 +420,10 @@ class MeshcadFitFaces(_filters.FitFaces):
             "Output: one block per CAD face, named face_<id>, with the point array "
             "deviation (distance to the deformed FE boundary); the CAD's topology and "
             "face names at every time step. Save it as STEP with File > Save Data.")
-@smproperty.input(name="Input", port_index=0)
-@smdomain.datatype(dataTypes=["vtkDataSet"], composite_data_supported=False)
-@smdomain.xml('<InputArrayDomain name="vector_point_arrays" attribute_type="point" '
-              'number_of_components="3" optional="1"/>')
+@_mesh_input
+@_deforms("Displacement field of the input (a 3-component point array), for results "
+          "opened with ParaView's own readers. (auto): the meshcad reader's own field, "
+          "else one named U, DISP, displacement, ...")
 class MeshcadMorphCAD(_filters.MorphCAD):
     @smproperty.stringvector(name="CADFileName", default_values="")
     @smdomain.filelist()
@@ -422,17 +432,6 @@ class MeshcadMorphCAD(_filters.MorphCAD):
     @_doc("The CAD file the FE mesh was made from: STEP, IGES or OCCT BREP.")
     def SetCADFileName(self, name):
         return super().SetCADFileName(_text(name))
-
-    @_input_displacement(
-        "Displacement field of the input (a 3-component point array), for results opened "
-        "with ParaView's own readers. (auto): the meshcad reader's own field, else one "
-        "named U, DISP, displacement, ...")
-    def SetDisplacement(self, name):
-        return super().SetDisplacement(_auto(_text(name)))
-
-    @_scale_property
-    def SetScale(self, scale):
-        return super().SetScale(scale)
 
     @smproperty.doublevector(name="Tolerance", default_values=0.0)
     @smdomain.doublerange(min=0.0)

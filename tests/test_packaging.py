@@ -14,8 +14,11 @@ def test_the_wheel_builds_without_warnings_and_ships_the_plugin(tmp_path):
                           "--quiet", "-w", str(tmp_path)], capture_output=True, text=True,
                          timeout=600)
     assert res.returncode == 0, res.stderr[-3000:]
+    # pip's notices about this machine's index settings are not our metadata's.
+    machine = ("WARNING: Location ", "WARNING: Retrying ", "WARNING: There was an error checking")
     noise = [ln for ln in (res.stdout + res.stderr).splitlines()
-             if "warning" in ln.lower() or "deprecat" in ln.lower()]
+             if ("warning" in ln.lower() or "deprecat" in ln.lower())
+             and not ln.strip().startswith(machine)]
     assert not noise, "\n".join(noise[:20])
     wheel, = tmp_path.glob("meshcad_vtk-*.whl")
     names = set(zipfile.ZipFile(wheel).namelist())

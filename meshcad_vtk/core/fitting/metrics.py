@@ -170,6 +170,18 @@ class LatticeSamples:
     order: int = 1
 
 
+def _feet(surface, points, uv, pole):
+    """Foot points of facet points on the surface, by Newton from their facets' (u, v);
+    inside a pole's facets (``pole``, (q,) bool) from the nearest samples of a parameter
+    grid instead, since no (u, v) triangle is their image."""
+    foot = np.empty_like(points)
+    _, _, foot[~pole] = surface.project(points[~pole], u0=uv[~pole, 0], v0=uv[~pole, 1],
+                                        iterations=20)
+    if pole.any():
+        _, _, foot[pole] = surface.project(points[pole])
+    return foot
+
+
 def lattice_deviation(surface, points, triangles, uv, node_distance, n, *, closed=False):
     """:class:`LatticeSamples` of a fitted face at lattice order n (vectorised).
 
@@ -184,12 +196,7 @@ def lattice_deviation(surface, points, triangles, uv, node_distance, n, *, close
     q_uv = np.einsum("rk,mkc->mrc", lat, tuv).reshape(-1, 2)
     flat = np.einsum("rk,mkc->mrc", lat, points[triangles]).reshape(-1, 3)
     pole = np.repeat(pole_triangles(tuv, periodic_u), len(lat))
-    foot = np.empty_like(flat)
-    _, _, foot[~pole] = surface.project(flat[~pole], u0=q_uv[~pole, 0], v0=q_uv[~pole, 1],
-                                        iterations=20)
-    if pole.any():
-        # Around a pole: from the nearest samples of a parameter grid instead.
-        _, _, foot[pole] = surface.project(flat[pole])
+    foot = _feet(surface, flat, q_uv, pole)
     to_surface = np.linalg.norm(flat - foot, axis=1)
     if closed:
         samples, chordal = foot, to_surface
@@ -262,12 +269,7 @@ def deviation(surface, points, triangles, *, uv=None, samples=3, diagonal=None,
     around = pole_triangles(tuv, periodic_u)
     pole = np.repeat(around, len(rule))
     q_uv = np.einsum("rk,mkc->mrc", rule, tuv).reshape(-1, 2)
-    foot = np.empty_like(q)
-    _, _, foot[~pole] = surface.project(q[~pole], u0=q_uv[~pole, 0], v0=q_uv[~pole, 1],
-                                        iterations=20)
-    if pole.any():
-        # Around a pole: from the nearest samples of a parameter grid instead.
-        _, _, foot[pole] = surface.project(q[pole])
+    foot = _feet(surface, q, q_uv, pole)
     d_q = np.linalg.norm(q - foot, axis=1)
     w_q = np.repeat(area / len(rule), len(rule))
     # The volume between the facets and the surface, outward positive: what the fit adds
