@@ -12,7 +12,7 @@ strings that stand for "let meshcad choose" (``(auto)``) are passed on as ``""``
 Proxies (the ``paraview.simple`` names): ``MeshcadFEReader`` (File > Open: .inp .med .msh
 .frd .exo/.e .xdmf), and under Filters > meshcad ``MeshcadReconstruct`` (the whole job),
 the stages one by one (``MeshcadBoundaryFaces``, ``MeshcadWaltonRefine``,
-``MeshcadFitFaces``) and ``MeshcadMorphCAD``; File > Save Data offers ``STEP (meshcad)``
+``MeshcadFitFaces``) and ``MeshcadMorphCAD``; File > Save Data offers ``B-rep STEP (meshcad)``
 (.step, .stp) for the fitted or morphed faces.
 """
 
@@ -442,7 +442,7 @@ class MeshcadMorphCAD(_filters.MorphCAD):
 
 
 @smproxy.writer(name="MeshcadSTEPWriter", label="Meshcad STEP Writer",
-                extensions=["step", "stp"], file_description="STEP (meshcad)",
+                extensions=["step", "stp"], file_description="B-rep STEP (meshcad)",
                 supports_parallel=True, support_reload=False)
 @_panel((None, ("FileName", "Schema", "Units")))
 @_proxy_doc("Writes the fitted faces as a STEP B-rep (trimmed, sewn, solids where closed), "

@@ -1,6 +1,7 @@
 """The package as pip builds it: no warnings from our own metadata, and the files that
 ``meshcad paraview-setup`` copies (the plugin, its examples and the state) inside."""
 
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -10,7 +11,15 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_the_wheel_builds_without_warnings_and_ships_the_plugin(tmp_path):
-    res = subprocess.run([sys.executable, "-m", "pip", "wheel", str(ROOT), "--no-deps",
+    # Built from a copy: pip builds in the source tree (build/, *.egg-info).
+    src = tmp_path / "src"
+    src.mkdir()
+    for name in ("pyproject.toml", "README.md", "meshcad_vtk", "paraview_plugin"):
+        if (ROOT / name).is_dir():
+            shutil.copytree(ROOT / name, src / name, ignore=shutil.ignore_patterns("__pycache__"))
+        else:
+            shutil.copyfile(ROOT / name, src / name)
+    res = subprocess.run([sys.executable, "-m", "pip", "wheel", str(src), "--no-deps",
                           "--quiet", "-w", str(tmp_path)], capture_output=True, text=True,
                          timeout=600)
     assert res.returncode == 0, res.stderr[-3000:]

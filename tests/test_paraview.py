@@ -468,13 +468,14 @@ def test_panel_xml_writer(probe):
     assert w["tag"] == "WriterProxy" and w["supports_parallel"] == "1"
     wf = [h for h in w["hints"] if h["tag"] == "WriterFactory"]
     assert wf == [{"tag": "WriterFactory", "extensions": "step stp",
-                   "file_description": "STEP (meshcad)"}]
+                   "file_description": "B-rep STEP (meshcad)"}]
     props = w["properties"]
     assert props["Schema"]["strings"] == ["ap214", "ap242"] and props["Schema"]["default"] == "ap214"
     assert props["Units"]["strings"] == ["mm", "m", "in"] and props["Units"]["default"] == "mm"
     assert props["Input"]["domains"]["DataTypeDomain"]["composite_data_supported"] == "1"
     # File > Save Data offers it for the fitted faces, and only there.
-    assert "STEP (meshcad)(*.step *.stp " in probe["writers_for_fit"]
+    # First in the list, so Save Data proposes it (ParaView sorts by description).
+    assert probe["writers_for_fit"].startswith("B-rep STEP (meshcad)(*.step *.stp )")
     assert "STEP (meshcad)" not in probe["writers_for_faces"]
 
 

@@ -5,7 +5,7 @@
     pvbatch  morph_pvpython.py CAD.step INPUT OUT.step
 
 The pipeline: MeshcadFEReader (INPUT) -> MeshcadMorphCAD (CAD.step), written by File >
-Save Data's route, ``SaveData`` with the ``STEP (meshcad)`` writer. With --all-steps every
+Save Data's route, ``SaveData`` with the ``B-rep STEP (meshcad)`` writer. With --all-steps every
 time step of INPUT is morphed and written (``OUT_0.step``, ``OUT_1.step``, ...), as the
 animation would show them: the topology is the CAD's at every step. Last line printed: a
 JSON summary (faces per step, per-face deviation and kind) that tests read.

@@ -7,7 +7,7 @@
 
 The pipeline is built from the plugin's proxies (MeshcadFEReader, then MeshcadReconstruct,
 the whole job in one filter; ``--stages`` chains MeshcadBoundaryFaces and MeshcadFitFaces
-instead) and written by File > Save Data's route, ``SaveData`` with the ``STEP (meshcad)``
+instead) and written by File > Save Data's route, ``SaveData`` with the ``B-rep STEP (meshcad)``
 writer. Under MPI the script runs on rank 0 (pvbatch's client) and the proxies run on
 every rank. Last line printed: a JSON summary (faces, per-face fit and chordal
 deviation, ranks) that tests read.
