@@ -303,7 +303,8 @@ def test_a_unit_the_file_declares_is_used_unless_told_otherwise(
 def test_the_console_names_every_written_file(box_vtu, tmp_path, capsys):
     """-o, --report and --vtk each on a 'wrote' line; the per-face line leads with the
     figure the status is judged on (the nodes'), the chordal one beside it."""
-    out, rep, vtm = tmp_path / "box.step", tmp_path / "r.json", tmp_path / "faces.vtm"
+    # -o .vtu: this test also runs under Debian's Python, which has no OCP.
+    out, rep, vtm = tmp_path / "sampled.vtu", tmp_path / "r.json", tmp_path / "faces.vtm"
     code, stdout, _ = run(["reconstruct", box_vtu, "-o", out, "--report", rep, "--vtk", vtm],
                           capsys)
     assert code == 0, stdout
