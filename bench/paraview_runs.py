@@ -5,11 +5,12 @@
     .venv/bin/python bench/paraview_runs.py [--inputs FILE ...] [--repeat 3] [--prefix DIR]
 
 Default inputs: the L-bracket sample and the refined pipe bend at 100k boundary triangles
-(``bench/refined.py``, made on first use). ParaView is set up once in ``--prefix``
-(default ``bench/.cache/paraview``) by ``meshcad paraview-setup``. Each figure is the
-median of ``--repeat`` runs; the ratios divide by the CLI's time with the same number of
-processes. The start-up rows time ``pvpython`` doing nothing, loading the plugin, and
-importing what the example imports, each with ``env.sh`` sourced as a user would.
+(``bench/refined.py``, made on first use). ParaView is set up in ``--prefix`` (default
+``bench/.cache/paraview``) by ``meshcad paraview-setup`` at every run.
+Each figure is the median of ``--repeat`` runs; the ratios divide by the CLI's time with
+the same number of processes. The start-up rows time ``pvpython`` doing nothing, loading
+the plugin, and importing what the example imports, each with ``env.sh`` sourced as a
+user would.
 """
 
 from __future__ import annotations
@@ -52,9 +53,11 @@ def _in_env(prefix, argv):
 
 
 def setup(prefix):
-    if not (Path(prefix) / "env.sh").is_file():
-        exe = Path(sys.executable).with_name("meshcad")
-        subprocess.run([str(exe), "paraview-setup", "--prefix", str(prefix)], check=True)
+    """``meshcad paraview-setup`` every run: the prefix holds a copy of the package, which
+    must be this checkout's."""
+    exe = Path(sys.executable).with_name("meshcad")
+    subprocess.run([str(exe), "paraview-setup", "--prefix", str(prefix)], check=True,
+                   stdout=subprocess.DEVNULL)
 
 
 def median(fn, repeat):
