@@ -157,3 +157,19 @@ def test_faces_are_dealt_largest_first_to_the_least_loaded():
             assert worst <= 4 / 3 * best + 1e-9
     # Every n-th face would give piece 0 both large faces.
     assert deal([100, 1, 90, 1], 2) == [[0], [1, 2, 3]]
+
+
+def test_lattice_samples_without_distances_are_the_same_points():
+    """distances=False (the B-rep's reference measures) gives the very samples, and
+    zero deviations, without the projections and the closest-point search."""
+    from meshcad_vtk.core.fitting.metrics import lattice_deviation
+
+    pts, tri = grid(7, fn=lambda x, y: 0.2 * x * y)
+    surf = plane_patch(z=0.01)
+    uv = pts[:, :2].copy()
+    node = np.full(len(pts), 0.01)
+    full = lattice_deviation(surf, pts, tri, uv, node, 3)
+    bare = lattice_deviation(surf, pts, tri, uv, node, 3, distances=False)
+    np.testing.assert_array_equal(bare.points, full.points)
+    np.testing.assert_array_equal(bare.uv, full.uv)
+    assert not bare.chordal.any() and not bare.fit.any() and full.chordal.min() > 0

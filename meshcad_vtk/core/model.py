@@ -195,7 +195,8 @@ class Model:
                 uv = s.fit_report.uv[: len(f.points)]
                 node = dev.point_deviation if distances and dev is not None else \
                     np.zeros(len(f.points))
-                grid = lattice_deviation(s, f.points, f.triangles, uv, node, n, closed=f.closed)
+                grid = lattice_deviation(s, f.points, f.triangles, uv, node, n, closed=f.closed,
+                                         distances=distances)
             if not distances:
                 grid = replace(grid, chordal=np.zeros_like(grid.chordal),
                                fit=np.zeros_like(grid.fit))

@@ -182,13 +182,16 @@ def _feet(surface, points, uv, pole):
     return foot
 
 
-def lattice_deviation(surface, points, triangles, uv, node_distance, n, *, closed=False):
+def lattice_deviation(surface, points, triangles, uv, node_distance, n, *, closed=False,
+                      distances=True):
     """:class:`LatticeSamples` of a fitted face at lattice order n (vectorised).
 
     ``uv`` (n, 2) are the nodes' parameters on the surface and ``node_distance`` (n,)
     their distances to it. ``closed`` (a face with no border, on a sphere or torus
     base): the (u, v) triangles near a pole are no image of the facets, so every sample
     is the projection of its facet point, which tiles the surface with no crack.
+    ``distances=False``: the samples only, the deviations zero (the projections and the
+    closest-point search are the cost; the B-rep's reference measures need none).
     """
     lat = lattice(n)
     periodic_u, periodic_v = (bool(x) for x in surface.periodic)
@@ -196,15 +199,23 @@ def lattice_deviation(surface, points, triangles, uv, node_distance, n, *, close
     q_uv = np.einsum("rk,mkc->mrc", lat, tuv).reshape(-1, 2)
     flat = np.einsum("rk,mkc->mrc", lat, points[triangles]).reshape(-1, 3)
     pole = np.repeat(pole_triangles(tuv, periodic_u), len(lat))
-    foot = _feet(surface, flat, q_uv, pole)
-    to_surface = np.linalg.norm(flat - foot, axis=1)
+    # Foot points where a sample is one (closed faces, poles) or a distance needs them.
+    need = np.ones(len(flat), dtype=bool) if (closed or distances) else pole
+    foot = np.zeros_like(flat)
+    foot[need] = _feet(surface, flat[need], q_uv[need], pole[need])
     if closed:
-        samples, chordal = foot, to_surface
+        samples = foot
     else:
         samples = surface.evaluate(q_uv[:, 0], q_uv[:, 1])
         samples[pole] = foot[pole]
+    if not distances:
+        zero = np.zeros(len(flat))
+        return LatticeSamples(uv=q_uv, points=samples, chordal=zero, fit=zero.copy(),
+                              order=int(n))
+    chordal = np.linalg.norm(flat - foot, axis=1)
+    if not closed:
         to_mesh, *_ = TriangleMesh(points, triangles).closest(samples)
-        chordal = np.maximum(to_surface, to_mesh)
+        chordal = np.maximum(chordal, to_mesh)
     fit = np.einsum("rk,mk->mr", lat, np.asarray(node_distance, float)[triangles]).ravel()
     return LatticeSamples(uv=q_uv, points=samples, chordal=chordal, fit=fit, order=int(n))
 
